@@ -1,0 +1,19 @@
+"""The cases: one small module each, with NAME, DESCRIPTION, PARAMS and build(params) -> Scene.
+
+Installed as the subpackage ``isph_petsc.cases`` (see pyproject.toml). Cases never loop over
+time and never import mpi4py or PETSc: the runner owns both.
+"""
+import importlib
+
+CASE_MODULES = ("still_water",)
+
+
+def load(name):
+    """The case module called ``name``; raises KeyError if there is none."""
+    if name not in CASE_MODULES:
+        raise KeyError(name)
+    return importlib.import_module(f"{__name__}.{name}")
+
+
+def all_cases():
+    return [load(n) for n in CASE_MODULES]

@@ -1,0 +1,151 @@
+"""Command line: ``isph-petsc run CASE [--PARAM VALUE ...] [--output F.h5] [--summary F.json]
+[--quiet] [PETSc options]``, ``isph-petsc cases``, ``isph-petsc plot F.h5 [--out DIR]``.
+
+Application flags have two dashes; single-dash options (``-ksp_type bcgs``) go to PETSc's options
+database untouched, so any PETSc option works as in any PETSc program. Exit codes: 0 success,
+2 bad input (one message naming the value and the fix), 3 a pressure solve that did not converge.
+"""
+import json
+import os
+import sys
+
+from .config import COMMON_PARAMS, ConfigError, flags_with_values, parse_params
+from .petsc_setup import split_petsc_args
+
+RUN_FLAGS = {"--output", "--summary"}
+BOOL_FLAGS = {"--quiet", "--help", "-h"}
+USAGE = ("usage: isph-petsc run CASE [--PARAM VALUE ...] [--output FILE.h5] [--summary FILE.json] "
+         "[--quiet] [PETSc options]\n       isph-petsc cases\n       isph-petsc plot FILE.h5 "
+         "[--out DIR]")
+
+
+def _err(msg, code=2):
+    print(f"isph-petsc: error: {msg}", file=sys.stderr)
+    return code
+
+
+def _case_params(case):
+    return tuple(COMMON_PARAMS) + tuple(case.PARAMS)
+
+
+def cmd_cases():
+    from .cases import all_cases
+    for case in all_cases():
+        print(f"{case.NAME}: {case.DESCRIPTION}")
+        for p in _case_params(case):
+            d = "case default" if p.default is None else p.default
+            extra = f" [{'|'.join(map(str, p.choices))}]" if p.choices else ""
+            print(f"    {p.flag:<14} {p.type.__name__:<6} default {d!s:<10} {p.help}{extra}")
+    print("run options: --output FILE.h5 (default results/CASE.h5), --summary FILE.json "
+          "(default beside the output), --quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
+    return 0
+
+
+def cmd_run(argv):
+    from .cases import CASE_MODULES, load
+    if not argv or argv[0].startswith("-"):
+        return _err("run needs a case name: one of " + ", ".join(CASE_MODULES) + "\n" + USAGE)
+    name = argv[0]
+    try:
+        case = load(name)
+    except KeyError:
+        return _err(f"unknown case {name!r}; the cases are: {', '.join(CASE_MODULES)} "
+                    "(isph-petsc cases lists their parameters)")
+    params_def = _case_params(case)
+    app, petsc = split_petsc_args(argv[1:], flags_with_values(params_def) | RUN_FLAGS)
+    run_opts = {"output": os.path.join("results", f"{name}.h5"), "summary": None, "quiet": False}
+    rest = []
+    i = 0
+    while i < len(app):
+        tok = app[i]
+        key, eq, val = tok.partition("=")
+        if key in RUN_FLAGS:
+            if not eq:
+                if i + 1 >= len(app):
+                    return _err(f"{key} needs a value")
+                val = app[i + 1]
+                i += 1
+            run_opts[key[2:]] = val
+        elif tok == "--quiet":
+            run_opts["quiet"] = True
+        elif tok in ("--help", "-h"):
+            cmd_cases()
+            return 0
+        else:
+            rest.append(tok)
+        i += 1
+    try:
+        params = parse_params(params_def, rest, name)
+        out = run_opts["output"]
+        if not out.endswith((".h5", ".hdf5")):
+            raise ConfigError(f"--output {out!r}: give a file name ending in .h5")
+        summary = run_opts["summary"] or os.path.splitext(out)[0] + ".summary.json"
+    except ConfigError as e:
+        return _err(str(e))
+    from .petsc_setup import init_petsc
+    PETSc = init_petsc(petsc)
+    from .pressure import PressureSolveError
+    from .runner import run
+    try:
+        s = run(case, params, out, summary, quiet=run_opts["quiet"])
+    except ConfigError as e:
+        return _err(str(e))
+    except PressureSolveError as e:
+        return _err(f"{e} Partial output kept as {out}.partial.", 3)
+    except PETSc.Error as e:
+        return _err(f"PETSc rejected the options or the system ({e}); check the PETSc options "
+                    f"given: {' '.join(petsc) or '(none)'}", 2)
+    if not run_opts["quiet"]:
+        print_summary(s, out, summary)
+    return 0
+
+
+def print_summary(s, out, summary_path):
+    sol = s["solver"]
+    print(f"summary: {s['case']}  fluid {s['n_fluid']}  wall {s['n_wall']}  ranks {s['ranks']}  "
+          f"steps {s['steps']}  wall time {s['wall_time_s']:.3f} s")
+    print(f"  solver {sol['ksp_type']}/{sol['pc_type']} rtol {sol['rtol']:g}: iterations mean "
+          f"{sol['iterations_mean']:.1f} max {sol['iterations_max']}, all converged "
+          f"{sol['all_converged']}")
+    print("  stages [s]: " + ", ".join(f"{k} {v:.4f}" for k, v in s["stage_times_s"].items()))
+    for k, v in s["metrics"].items():
+        print(f"  {k}: {v if not isinstance(v, float) else f'{v:.6g}'}")
+    print(f"  output: {out}  summary: {summary_path}")
+
+
+def cmd_plot(argv):
+    from .plot import plot_file
+    if not argv:
+        return _err("plot needs an HDF5 file: isph-petsc plot FILE.h5 [--out DIR]")
+    path, out = argv[0], None
+    if "--out" in argv:
+        k = argv.index("--out")
+        if k + 1 >= len(argv):
+            return _err("--out needs a directory")
+        out = argv[k + 1]
+    try:
+        files = plot_file(path, out)
+    except (OSError, KeyError, ConfigError) as e:
+        return _err(f"cannot plot {path!r}: {e}")
+    for f in files:
+        print(f)
+    return 0
+
+
+def main(argv=None):
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return 0 if argv else 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd == "run":
+        return cmd_run(rest)
+    if cmd == "cases":
+        return cmd_cases()
+    if cmd == "plot":
+        return cmd_plot(rest)
+    if cmd == "--version":
+        from . import __version__
+        print(__version__)
+        return 0
+    return _err(f"unknown command {cmd!r}\n{USAGE}")

@@ -1,0 +1,103 @@
+"""Run parameters: declared per case as ``Param`` objects, parsed from ``--name value`` flags and
+validated at the door with one clear message naming the value and the fix (ConfigError, exit 2).
+"""
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional, Sequence
+
+
+class ConfigError(ValueError):
+    """A bad parameter, option or input file: the message says which value and how to fix it."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str                      # python name; the flag is --name with _ replaced by -
+    type: type
+    default: Any
+    help: str
+    choices: Optional[Sequence] = None
+    minimum: Optional[float] = None      # exclusive lower bound unless min_inclusive
+    maximum: Optional[float] = None
+    min_inclusive: bool = False
+    unit: str = ""
+
+    @property
+    def flag(self):
+        return "--" + self.name.replace("_", "-")
+
+    def convert(self, text):
+        if self.type is bool:
+            low = str(text).lower()
+            if low in ("1", "true", "yes", "on"):
+                return True
+            if low in ("0", "false", "no", "off"):
+                return False
+            raise ConfigError(f"{self.flag} {text!r}: expected true or false")
+        try:
+            v = self.type(text)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{self.flag} {text!r}: expected {self.type.__name__}"
+                              f" ({self.help})") from None
+        return self.check(v)
+
+    def check(self, v):
+        if self.choices is not None and v not in self.choices:
+            raise ConfigError(f"{self.flag} {v!r}: must be one of {', '.join(map(str, self.choices))}")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{self.flag} {v}: must be a finite number")
+        if self.minimum is not None and v is not None:
+            bad = v < self.minimum if self.min_inclusive else v <= self.minimum
+            if bad:
+                rel = ">=" if self.min_inclusive else ">"
+                raise ConfigError(f"{self.flag} {v}: must be {rel} {self.minimum:g}{self.unit}")
+        if self.maximum is not None and v is not None and v > self.maximum:
+            raise ConfigError(f"{self.flag} {v}: must be <= {self.maximum:g}{self.unit}")
+        return v
+
+
+# Parameters every case takes (the discretisation of the pressure equation and the run length).
+COMMON_PARAMS = (
+    Param("dx", float, None, "particle spacing [m] (default: the case's)", minimum=0.0, unit=" m"),
+    Param("t_end", float, 0.0, "simulated time [s]; 0 = the initial pressure solve only",
+          minimum=0.0, min_inclusive=True, unit=" s"),
+    Param("kernel", str, "cubic", "SPH kernel", choices=("cubic", "wendland")),
+    Param("h_factor", float, 1.3, "smoothing length h/dx", minimum=0.9, maximum=2.0,
+          min_inclusive=True),
+    Param("r_factor", float, 0.5, "Rankine radius R_i / mean 6-neighbour distance",
+          minimum=0.2, maximum=1.0, min_inclusive=True),
+    Param("n_theta", int, 8, "quadrature points on the Rankine circle", minimum=4,
+          min_inclusive=True, maximum=64),
+    Param("mls", str, "quadratic", "interpolation F_j", choices=("quadratic", "linear", "shepard", "kernel")),
+    Param("gamma", float, 0.01, "weight of the density term in the mixed source (seed Eq. 12)",
+          minimum=0.0, maximum=0.3, min_inclusive=True),
+    Param("equilibrate", bool, True, "row equilibration before the KSP"),
+)
+
+
+def parse_params(params, args, case_name):
+    """{name: value} from ``--flag value`` / ``--flag=value`` tokens; defaults for the rest.
+    Unknown flags and missing values raise ConfigError."""
+    by_flag = {p.flag: p for p in params}
+    out = {p.name: p.default for p in params}
+    i = 0
+    while i < len(args):
+        tok = args[i]
+        key, _, val = tok.partition("=")
+        p = by_flag.get(key)
+        if p is None:
+            known = ", ".join(sorted(by_flag))
+            raise ConfigError(f"unknown parameter {tok!r} for case {case_name!r}; it takes: {known}"
+                              " (see: isph-petsc cases)")
+        if not _:
+            if i + 1 >= len(args):
+                raise ConfigError(f"{key} needs a value")
+            val = args[i + 1]
+            i += 1
+        out[p.name] = p.convert(val)
+        i += 1
+    return out
+
+
+def flags_with_values(params):
+    return {p.flag for p in params}

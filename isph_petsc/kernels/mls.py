@@ -1,0 +1,282 @@
+"""Moving-least-squares (MLS) interpolation weights F_j(x) over a candidate node list.
+
+p(x) ~ sum_j F_j(x) p_j, with F_j(x) = w_j q(x_j - x)^T M^{-1} e_1, w_j = V_j W(|x - x_j|, h),
+M = sum_j w_j q q^T and the basis q scaled by h:
+  order 2 (quadratic, default)  q = [1, X, Y, X^2, XY, Y^2]   reproduces quadratics exactly
+  order 1 (linear)              q = [1, X, Y]
+  order 0 (Shepard)             F_j = w_j / sum w
+  order -1 (plain SPH kernel)   F_j = V_j W  (not normalised; for reproducing the seed only)
+The design note (isph_r_method.md 2.3) shows why quadratic reproduction is needed for the
+Rankine-source rows to converge. Sparse or degenerate neighbourhoods fall back automatically:
+quadratic -> linear when fewer than MIN_NODES_QUAD nodes or cond(M) > COND_MAX, linear ->
+Shepard below 3 nodes; the order actually used is returned so callers can count fallbacks.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .sph import kernel_value
+
+ORDER_KERNEL = -1
+ORDER_SHEPARD = 0
+ORDER_LINEAR = 1
+ORDER_QUADRATIC = 2
+ORDER_NONE = -9  # no node in support
+MLS_ORDERS = {"quadratic": ORDER_QUADRATIC, "linear": ORDER_LINEAR, "shepard": ORDER_SHEPARD,
+              "kernel": ORDER_KERNEL}
+MIN_NODES_QUAD = 8
+COND_MAX = 1e8
+
+
+@njit(cache=True, inline="always")
+def _basis(order, X, Y, q):
+    q[0] = 1.0
+    if order >= 1:
+        q[1] = X
+        q[2] = Y
+    if order >= 2:
+        q[3] = X * X
+        q[4] = X * Y
+        q[5] = Y * Y
+
+
+@njit(cache=True)
+def _cholesky_solve_e1(M, m, a):
+    """Solves M a = e_1 in place (M overwritten by its Cholesky factor). Returns an estimate of
+    cond(M) = (max L_ii / min L_ii)^2, or inf if M is not numerically positive definite."""
+    lmax = 0.0
+    lmin = np.inf
+    for j in range(m):
+        s = M[j, j]
+        for k in range(j):
+            s -= M[j, k] * M[j, k]
+        if s <= 1e-300:
+            return np.inf
+        d = math.sqrt(s)
+        M[j, j] = d
+        lmax = max(lmax, d)
+        lmin = min(lmin, d)
+        for i in range(j + 1, m):
+            t = M[i, j]
+            for k in range(j):
+                t -= M[i, k] * M[j, k]
+            M[i, j] = t / d
+    # forward: L z = e1 ; back: L^T a = z
+    for i in range(m):
+        t = 1.0 if i == 0 else 0.0
+        for k in range(i):
+            t -= M[i, k] * a[k]
+        a[i] = t / M[i, i]
+    for i in range(m - 1, -1, -1):
+        t = a[i]
+        for k in range(i + 1, m):
+            t -= M[k, i] * a[k]
+        a[i] = t / M[i, i]
+    return (lmax / lmin) ** 2
+
+
+@njit(cache=True)
+def mls_weights(px, py, cand, nc, x, vol, h, kernel, order, F, M, a, q):
+    """Fills F[s] = F_{cand[s]}(px, py) for s < nc (zero outside the kernel support) and returns
+    the MLS order actually used (ORDER_NONE if no node lies in the support).
+
+    Workspaces M (6x6), a (6), q (6) are passed in so the per-point call allocates nothing.
+    """
+    support2 = (2.0 * h) ** 2
+    nin = 0
+    wsum = 0.0
+    for s in range(nc):
+        j = cand[s]
+        dx = x[j, 0] - px
+        dy = x[j, 1] - py
+        r2 = dx * dx + dy * dy
+        if r2 < support2:
+            w = vol[j] * kernel_value(kernel, math.sqrt(r2), h)
+            F[s] = w
+            if w > 0.0:
+                nin += 1
+                wsum += w
+        else:
+            F[s] = 0.0
+    if nin == 0:
+        return ORDER_NONE
+    if order == ORDER_KERNEL:
+        return ORDER_KERNEL
+    use = order
+    if use == ORDER_QUADRATIC and nin < MIN_NODES_QUAD:
+        use = ORDER_LINEAR
+    if use == ORDER_LINEAR and nin < 3:
+        use = ORDER_SHEPARD
+    inv_h = 1.0 / h
+    while use >= ORDER_LINEAR:
+        if use == ORDER_LINEAR and nin < 3:
+            break
+        m = 6 if use == ORDER_QUADRATIC else 3
+        for i in range(m):
+            for k in range(m):
+                M[i, k] = 0.0
+        for s in range(nc):
+            w = F[s]
+            if w == 0.0:
+                continue
+            j = cand[s]
+            _basis(use, (x[j, 0] - px) * inv_h, (x[j, 1] - py) * inv_h, q)
+            for i in range(m):
+                wqi = w * q[i]
+                for k in range(i + 1):
+                    M[i, k] += wqi * q[k]
+        cond = _cholesky_solve_e1(M, m, a)
+        if cond <= COND_MAX:
+            for s in range(nc):
+                w = F[s]
+                if w == 0.0:
+                    continue
+                j = cand[s]
+                _basis(use, (x[j, 0] - px) * inv_h, (x[j, 1] - py) * inv_h, q)
+                t = 0.0
+                for i in range(m):
+                    t += q[i] * a[i]
+                F[s] = w * t
+            return use
+        use -= 1
+    inv = 1.0 / wsum
+    for s in range(nc):
+        F[s] *= inv
+    return ORDER_SHEPARD
+
+
+@njit(cache=True)
+def interpolate(points, x, values, vol, indptr, indices, h, kernel, order):
+    """MLS-interpolated values at arbitrary points, given for each point a CSR candidate list of
+    node indices (e.g. from a neighbour search of points against nodes). Returns (out, order_used)."""
+    npts = points.shape[0]
+    out = np.zeros(npts)
+    used = np.empty(npts, np.int8)
+    maxc = 0
+    for i in range(npts):
+        maxc = max(maxc, indptr[i + 1] - indptr[i])
+    F = np.empty(maxc)
+    M = np.empty((6, 6))
+    a = np.empty(6)
+    q = np.empty(6)
+    for i in range(npts):
+        cand = indices[indptr[i]:indptr[i + 1]]
+        nc = cand.shape[0]
+        used[i] = mls_weights(points[i, 0], points[i, 1], cand, nc, x, vol, h, kernel, order,
+                              F, M, a, q)
+        t = 0.0
+        for s in range(nc):
+            t += F[s] * values[cand[s]]
+        out[i] = t
+    return out, used
+
+
+# --- Fast path for many evaluation points near one centre (the Rankine circle of a row) -------
+# The quadratic space is translation invariant, so the MLS fit at any point x can use a basis
+# centred at the row's particle x_c: F_j(x) = w_j(x) q_j^T M(x)^{-1} q(x - x_c), with
+# q_j = q(x_j - x_c) and M(x) = sum_j w_j(x) q_j q_j^T. The products q_j q_j^T are computed once
+# per row (``prepare_candidates``) and reused by every circle point (``mls_point``). The linear
+# fit uses the top-left 3x3 block of the same M, Shepard its first entry.
+
+@njit(cache=True, fastmath=True)
+def prepare_candidates(xc, yc, cand, nc, x, h, rel, qc, Qc):
+    """rel[s] = x_cand[s] - x_c; qc[s] = q(rel / h) (6 terms); Qc[s] = packed lower triangle of
+    qc qc^T (21 terms)."""
+    inv_h = 1.0 / h
+    for s in range(nc):
+        j = cand[s]
+        dx = x[j, 0] - xc
+        dy = x[j, 1] - yc
+        rel[s, 0] = dx
+        rel[s, 1] = dy
+        X = dx * inv_h
+        Y = dy * inv_h
+        qc[s, 0] = 1.0
+        qc[s, 1] = X
+        qc[s, 2] = Y
+        qc[s, 3] = X * X
+        qc[s, 4] = X * Y
+        qc[s, 5] = Y * Y
+        t = 0
+        for i in range(6):
+            for k in range(i + 1):
+                Qc[s, t] = qc[s, i] * qc[s, k]
+                t += 1
+
+
+@njit(cache=True, fastmath=True)
+def mls_point(ex, ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp):
+    """MLS weights F[0:nc] at the point x_c + (ex, ey) from prepared candidates; returns the
+    order used (same fallback rules as ``mls_weights``). Workspaces: M (6x6), a (6), Mp (21)."""
+    support2 = (2.0 * h) ** 2
+    for t in range(21):
+        Mp[t] = 0.0
+    nin = 0
+    for s in range(nc):
+        dx = rel[s, 0] - ex
+        dy = rel[s, 1] - ey
+        r2 = dx * dx + dy * dy
+        w = 0.0
+        if r2 < support2:
+            w = vol[cand[s]] * kernel_value(kernel, math.sqrt(r2), h)
+        F[s] = w
+        if w > 0.0:
+            nin += 1
+            for t in range(21):
+                Mp[t] += w * Qc[s, t]
+    if nin == 0:
+        return ORDER_NONE
+    if order == ORDER_KERNEL:
+        return ORDER_KERNEL
+    use = order
+    if use == ORDER_QUADRATIC and nin < MIN_NODES_QUAD:
+        use = ORDER_LINEAR
+    X = ex / h
+    Y = ey / h
+    while use >= ORDER_LINEAR:
+        if use == ORDER_LINEAR and nin < 3:
+            break
+        m = 6 if use == ORDER_QUADRATIC else 3
+        t = 0
+        for i in range(6):
+            for k in range(i + 1):
+                if i < m:
+                    M[i, k] = Mp[t]
+                t += 1
+        cond = _cholesky_solve_e1(M, m, a)
+        if cond <= COND_MAX:
+            # a = M^{-1} e1 in the basis centred at x_c; the value at (X, Y) needs
+            # M^{-1} q(X, Y): solve again with that right-hand side using the factor in M.
+            b0 = 1.0
+            rhs = a
+            rhs[0] = b0
+            rhs[1] = X
+            rhs[2] = Y
+            if m == 6:
+                rhs[3] = X * X
+                rhs[4] = X * Y
+                rhs[5] = Y * Y
+            for i in range(m):
+                tt = rhs[i]
+                for k in range(i):
+                    tt -= M[i, k] * rhs[k]
+                rhs[i] = tt / M[i, i]
+            for i in range(m - 1, -1, -1):
+                tt = rhs[i]
+                for k in range(i + 1, m):
+                    tt -= M[k, i] * rhs[k]
+                rhs[i] = tt / M[i, i]
+            for s in range(nc):
+                w = F[s]
+                if w != 0.0:
+                    tt = 0.0
+                    for i in range(m):
+                        tt += qc[s, i] * rhs[i]
+                    F[s] = w * tt
+            return use
+        use -= 1
+    inv = 1.0 / Mp[0]
+    for s in range(nc):
+        F[s] *= inv
+    return ORDER_SHEPARD

@@ -1,0 +1,235 @@
+"""Rows of the Rankine-source pressure equation (ISPH_R), assembled as CSR.
+
+Row kinds (``row_type`` per particle):
+  NONE       dummy particle: not an unknown, eliminated as p_d = p_parent + dummy_value_d
+  INNER      fluid particle: the seed's Eq. (17) with MLS interpolation on a circle of radius R_i,
+               A_ij = (1/N) sum_k F_j(x_i + R_i e_k) - F_j(x_i)
+               B_i  = gamma (rho0 - rho*_i) R_i^2 / (4 dt^2)
+                      + (1 - gamma) (rho0/dt) R_i/(2N) sum_k sum_j F_j(x_ik) u*_j . e_k
+             (isph_r_method.md 2.1-2.3; A applied to |x - x_i|^2 gives R_i^2)
+  NEUMANN    wall particle: weighted-least-squares normal derivative n.grad p = B_i (2.3, 3)
+  DIRICHLET  identity row p_i = p_D (free surface: p_D = 0); its column is moved to the
+             right-hand side of every other row, so the other rows do not couple through it
+  INTERP     wall particle with too few fluid neighbours: p_i - sum_{j != i} F_j(x_i) p_j = 0
+Row equilibration (isph_r_method.md 8): inner rows times -4 dx^2 / R_i^2 (a positive-diagonal
+approximation of -dx^2 lap p), Neumann rows times dx, so every row is O(1).
+Columns are global row ids (``row_of``), so the same kernel assembles the local rows of a
+distributed matrix once ghosts carry their owners' row ids.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .mls import ORDER_NONE, mls_point, mls_weights, prepare_candidates
+from .sph import kernel_value
+
+NONE = 0
+INNER = 1
+NEUMANN = 2
+DIRICHLET = 3
+INTERP = 4
+ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: "dirichlet",
+                  INTERP: "interp"}
+
+
+@njit(cache=True)
+def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M, a, Mp, rel, qc,
+               Qc, counts):
+    """Accumulates the unscaled inner row of i into acc[0:nc]; returns the velocity part of the
+    source, R_i/(2N) sum_k sum_j F_j(x_ik) u*_j.e_k (without the rho0/dt factor)."""
+    Ri = R[i]
+    inv_n = 1.0 / ntheta
+    src = 0.0
+    prepare_candidates(x[i, 0], x[i, 1], cand, nc, x, h, rel, qc, Qc)
+    for k in range(ntheta):
+        th = 2.0 * math.pi * (k + 0.5) * inv_n
+        ex = math.cos(th)
+        ey = math.sin(th)
+        used = mls_point(Ri * ex, Ri * ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M,
+                         a, Mp)
+        counts[used + 9] += 1
+        for s in range(nc):
+            f = F[s]
+            if f != 0.0:
+                acc[s] += f * inv_n
+                j = cand[s]
+                src += f * (ustar[j, 0] * ex + ustar[j, 1] * ey)
+    used = mls_point(0.0, 0.0, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
+    counts[used + 9] += 1
+    for s in range(nc):
+        acc[s] -= F[s]
+    return src * Ri * 0.5 * inv_n
+
+
+@njit(cache=True)
+def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
+    """Weighted least-squares n.grad p at wall particle i over fluid and wall neighbours within
+    2h (dummies excluded). Returns False if the 2x2 moment matrix is singular."""
+    support = 2.0 * h
+    l00 = 0.0
+    l01 = 0.0
+    l11 = 0.0
+    for s in range(1, nc):
+        j = cand[s]
+        if row_type[j] == NONE:
+            continue
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        if r >= support or r == 0.0:
+            continue
+        w = kernel_value(kernel, r, h) / r2
+        l00 += w * dx * dx
+        l01 += w * dx * dy
+        l11 += w * dy * dy
+    det = l00 * l11 - l01 * l01
+    if det <= 1e-12 * (l00 * l11 + 1e-300) or l00 == 0.0:
+        return False
+    # c = L^{-1} n
+    nx = normal[i, 0]
+    ny = normal[i, 1]
+    cx = (l11 * nx - l01 * ny) / det
+    cy = (-l01 * nx + l00 * ny) / det
+    for s in range(1, nc):
+        j = cand[s]
+        if row_type[j] == NONE:
+            continue
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        if r >= support or r == 0.0:
+            continue
+        J = kernel_value(kernel, r, h) / r2 * (cx * dx + cy * dy)
+        acc[s] += J
+        acc[0] -= J
+    return True
+
+
+@njit(cache=True)
+def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
+                  normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
+                  gamma, rho0, dt, dx, equilibrate):
+    """CSR rows (local rows, global columns) of the pressure system for the owned particles
+    0..n_owned-1 with row_type != NONE, in particle order.
+
+    Returns (indptr, cols, vals, rhs, row_particle, dlink, counts). dlink[r] says row r is a
+    Dirichlet row or couples to one (its value moved to the right-hand side): a connected block
+    with no such row is singular. counts[order + 9] is the number of MLS evaluations that used
+    each order (ORDER_NONE = -9 at index 0); counts[19] the Neumann rows that fell back to
+    INTERP because their moment matrix was singular.
+    """
+    n = x.shape[0]
+    nrows = 0
+    cap = 0
+    maxc = 1
+    for i in range(n_owned):
+        if row_type[i] != NONE:
+            nrows += 1
+            deg = nbr_ptr[i + 1] - nbr_ptr[i] + 1
+            cap += deg
+            maxc = max(maxc, deg)
+    indptr = np.zeros(nrows + 1, np.int64)
+    cols = np.empty(cap, np.int64)
+    vals = np.empty(cap)
+    rhs = np.zeros(nrows)
+    row_particle = np.empty(nrows, np.int64)
+    dlink = np.zeros(nrows, np.bool_)
+    counts = np.zeros(20, np.int64)
+    cand = np.empty(maxc, np.int64)
+    acc = np.empty(maxc)
+    F = np.empty(maxc)
+    M = np.empty((6, 6))
+    a = np.empty(6)
+    q = np.empty(6)
+    Mp = np.empty(21)
+    rel = np.empty((maxc, 2))
+    qc = np.empty((maxc, 6))
+    Qc = np.empty((maxc, 21))
+    pos = np.full(n, -1, np.int64)
+    r = 0
+    cur = 0
+    for i in range(n_owned):
+        rt = row_type[i]
+        if rt == NONE:
+            continue
+        row_particle[r] = i
+        if rt == DIRICHLET:
+            cols[cur] = row_of[i]
+            vals[cur] = 1.0
+            rhs[r] = p_dirichlet[i]
+            dlink[r] = True
+            cur += 1
+            r += 1
+            indptr[r] = cur
+            continue
+        cand[0] = i
+        nc = 1
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            cand[nc] = nbr_idx[s]
+            nc += 1
+        for s in range(nc):
+            acc[s] = 0.0
+        b = 0.0
+        scale = 1.0
+        if rt == NEUMANN:
+            if _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
+                b = wall_rhs[i]
+                scale = dx if equilibrate else 1.0
+            else:
+                rt = INTERP
+                counts[19] += 1
+                for s in range(nc):
+                    acc[s] = 0.0
+        if rt == INTERP:
+            used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel, order,
+                               F, M, a, q)
+            counts[used + 9] += 1
+            acc[0] = 1.0
+            for s in range(1, nc):
+                acc[s] = -F[s - 1]
+        elif rt == INNER:
+            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M,
+                             a, Mp, rel, qc, Qc, counts)
+            Ri = R[i]
+            b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
+                + (1.0 - gamma) * rho0 / dt * src
+            if equilibrate:
+                scale = -4.0 * dx * dx / (Ri * Ri)
+        # merge slots into columns: dummies fold into their parent, Dirichlet values go right
+        start = cur
+        for s in range(nc):
+            v = acc[s]
+            if v == 0.0:
+                continue
+            j = cand[s]
+            key = j
+            if row_type[j] == NONE:
+                b -= v * dummy_value[j]
+                key = parent[j]
+            if key != i and row_type[key] == DIRICHLET:
+                b -= v * p_dirichlet[key]
+                dlink[r] = True
+                continue
+            p = pos[key]
+            if p < 0:
+                pos[key] = cur
+                cols[cur] = row_of[key]
+                vals[cur] = v
+                cur += 1
+            else:
+                vals[p] += v
+        for t in range(start, cur):
+            vals[t] *= scale
+        # reset the scatter map through the columns just written (each maps back to its key)
+        for s in range(nc):
+            j = cand[s]
+            pos[j] = -1
+            if row_type[j] == NONE:
+                pos[parent[j]] = -1
+        rhs[r] = b * scale
+        r += 1
+        indptr[r] = cur
+    return indptr, cols[:cur].copy(), vals[:cur].copy(), rhs, row_particle, dlink, counts

@@ -1,0 +1,46 @@
+"""Solid-wall boundary data: Neumann right-hand sides and dummy-particle elimination values.
+
+Wall particles carry the Neumann condition (seed Eq. 22), n.grad p = (rho0/dt) n.(u* - U^{n+1}).
+Each dummy d is the image of a parent wall particle w at x_w + offset_d and is eliminated as
+p_d = p_w + offset_d . G_w, where G_w is the wall's pressure gradient known from its Neumann
+data: G_w = n B for a plain wall; at a corner with face normals n_a != n_b,
+G_w = [n_a; n_b]^{-1} [B_a; B_b] (isph_r_method.md 3). Both are exact for linear pressure.
+"""
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _neumann_value(nx, ny, ustar, wall_vel, i, rho0, dt):
+    return rho0 / dt * (nx * (ustar[i, 0] - wall_vel[i, 0]) + ny * (ustar[i, 1] - wall_vel[i, 1]))
+
+
+@njit(cache=True)
+def neumann_rhs(is_wall, normal, ustar, wall_vel, rho0, dt, out):
+    """out[i] = (rho0/dt) n_i.(u*_i - U_i) for wall particles (others untouched)."""
+    for i in range(is_wall.shape[0]):
+        if is_wall[i]:
+            out[i] = _neumann_value(normal[i, 0], normal[i, 1], ustar, wall_vel, i, rho0, dt)
+
+
+@njit(cache=True)
+def dummy_values(is_dummy, parent, offset, face_normals, ustar, wall_vel, rho0, dt, out):
+    """out[d] = offset_d . G_parent for every dummy d (others untouched)."""
+    for d in range(is_dummy.shape[0]):
+        if not is_dummy[d]:
+            continue
+        w = parent[d]
+        ax = face_normals[w, 0, 0]
+        ay = face_normals[w, 0, 1]
+        bx = face_normals[w, 1, 0]
+        by = face_normals[w, 1, 1]
+        Ba = _neumann_value(ax, ay, ustar, wall_vel, w, rho0, dt)
+        det = ax * by - ay * bx
+        if abs(det) < 1e-9:
+            gx = ax * Ba
+            gy = ay * Ba
+        else:
+            Bb = _neumann_value(bx, by, ustar, wall_vel, w, rho0, dt)
+            gx = (by * Ba - ay * Bb) / det
+            gy = (-bx * Ba + ax * Bb) / det
+        out[d] = offset[d, 0] * gx + offset[d, 1] * gy

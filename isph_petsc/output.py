@@ -1,0 +1,129 @@
+"""HDF5 output (one layout for results and, later, checkpoints) with an XDMF sidecar for ParaView.
+
+Layout:
+  /meta                  attributes: case, version, status (running|complete|failed: ...),
+                         time, step, ranks, petsc_options, parameters (JSON), counts
+  /snapshots/NNNNNN/     position (n,2), velocity (n,2), pressure, density, kind, free_surface,
+                         gid, row_type; attributes time, step
+  /particles/<field>     hard links to the latest snapshot's datasets
+  /solver/<stat>         one entry per pressure solve: step, time, iterations, reason, ...
+  /probes/time, /probes/<name>   one entry per pressure solve
+The file is written as FILE.partial and flushed after every step, so a killed run leaves a
+readable file that is not mistaken for a result; it is renamed to FILE when the run completes.
+"""
+import json
+import os
+
+import h5py
+import numpy as np
+
+SNAPSHOT_FIELDS = {"position": "x", "velocity": "u", "pressure": "p", "density": "rho",
+                   "kind": "kind", "free_surface": "free_surface", "gid": "gid"}
+SOLVER_FIELDS = ("step", "time", "iterations", "reason", "residual_norm", "true_residual_norm",
+                 "rhs_norm", "setup_time_s", "solve_time_s", "n_rows", "nnz")
+
+
+class RunWriter:
+    def __init__(self, path, meta, probe_names=()):
+        self.path = os.path.abspath(path)
+        self.partial = self.path + ".partial"
+        os.makedirs(os.path.dirname(self.path), exist_ok=True)
+        self.f = h5py.File(self.partial, "w")
+        m = self.f.create_group("meta")
+        for k, v in meta.items():
+            m.attrs[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
+        m.attrs["status"] = "running"
+        g = self.f.create_group("solver")
+        for k in SOLVER_FIELDS:
+            dt = np.int64 if k in ("step", "iterations", "reason", "n_rows", "nnz") else np.float64
+            g.create_dataset(k, shape=(0,), maxshape=(None,), dtype=dt, chunks=(256,))
+        p = self.f.create_group("probes")
+        for k in ("time",) + tuple(probe_names):
+            p.create_dataset(k, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+        self.f.create_group("snapshots")
+        self.snapshots = []
+
+    @staticmethod
+    def _append(ds, value):
+        n = ds.shape[0]
+        ds.resize((n + 1,))
+        ds[n] = value
+
+    def write_snapshot(self, step, time, ps, extra=None):
+        name = f"{step:06d}"
+        g = self.f["snapshots"].create_group(name)
+        g.attrs["time"] = time
+        g.attrs["step"] = step
+        n = ps.n_owned
+        for dname, attr in SNAPSHOT_FIELDS.items():
+            a = getattr(ps, attr)[:n]
+            g.create_dataset(dname, data=a.astype(np.int8) if a.dtype == bool else a)
+        for dname, a in (extra or {}).items():
+            g.create_dataset(dname, data=a[:n])
+        if "particles" in self.f:
+            del self.f["particles"]
+        pg = self.f.create_group("particles")
+        for dname in g:
+            pg[dname] = g[dname]
+        pg.attrs["time"] = time
+        pg.attrs["step"] = step
+        self.snapshots.append((name, time, n))
+        self.f["meta"].attrs["time"] = time
+        self.f["meta"].attrs["step"] = step
+
+    def append_solve(self, step, time, stats):
+        g = self.f["solver"]
+        d = stats.as_dict()
+        d.update(step=step, time=time)
+        for k in SOLVER_FIELDS:
+            self._append(g[k], d[k])
+
+    def append_probes(self, time, values):
+        g = self.f["probes"]
+        self._append(g["time"], time)
+        for k, v in values.items():
+            self._append(g[k], v)
+
+    def flush(self):
+        self.f.flush()
+
+    def close(self, status, extra_meta=None):
+        m = self.f["meta"].attrs
+        for k, v in (extra_meta or {}).items():
+            m[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
+        m["status"] = status
+        self.f.close()
+        if status == "complete":
+            os.replace(self.partial, self.path)
+            write_xdmf(self.path, self.snapshots)
+        return self.path if status == "complete" else self.partial
+
+
+def write_xdmf(h5path, snapshots):
+    """An XDMF sidecar (FILE.xdmf) describing the snapshots as a temporal collection of
+    poly-vertex grids, so ParaView opens FILE.xdmf directly (Xdmf3 reader)."""
+    base = os.path.basename(h5path)
+    out = ['<?xml version="1.0" ?>', '<Xdmf Version="3.0">', '<Domain>',
+           '<Grid Name="particles" GridType="Collection" CollectionType="Temporal">']
+    for name, time, n in snapshots:
+        g = f"{base}:/snapshots/{name}"
+        out += [f'<Grid Name="step{name}" GridType="Uniform">', f'<Time Value="{time:.9g}"/>',
+                f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>',
+                '<Geometry GeometryType="XY">',
+                f'<DataItem Dimensions="{n} 2" NumberType="Float" Precision="8" Format="HDF">{g}/position</DataItem>',
+                '</Geometry>']
+        for field, ncomp, nt, prec in (("pressure", 1, "Float", 8), ("density", 1, "Float", 8),
+                                       ("velocity", 2, "Float", 8), ("kind", 1, "Char", 1),
+                                       ("free_surface", 1, "Char", 1), ("gid", 1, "Int", 8),
+                                       ("row_type", 1, "Char", 1)):
+            at = "Vector" if ncomp == 2 else "Scalar"
+            dims = f"{n} 2" if ncomp == 2 else f"{n}"
+            out += [f'<Attribute Name="{field}" AttributeType="{at}" Center="Node">',
+                    f'<DataItem Dimensions="{dims}" NumberType="{nt}" Precision="{prec}" '
+                    f'Format="HDF">{g}/{field}</DataItem>', '</Attribute>']
+        out.append('</Grid>')
+    out += ['</Grid>', '</Domain>', '</Xdmf>']
+    tmp = os.path.splitext(h5path)[0] + ".xdmf.tmp"
+    with open(tmp, "w") as f:
+        f.write("\n".join(out) + "\n")
+    os.replace(tmp, os.path.splitext(h5path)[0] + ".xdmf")

@@ -1,0 +1,135 @@
+"""The PETSc side of the pressure solve: a Mat built from CSR with exact preallocation each step,
+one reused KSP, per-solve statistics and a clear error when a solve fails.
+
+Defaults (set on the objects before ``setFromOptions``, so the command line overrides them):
+GMRES + ILU(0), rtol 1e-6, atol 1e-15, max_it 10000. On more than one rank ``-pc_type ilu``
+(sequential only in PETSc) becomes block Jacobi with ILU(0) blocks, and this is said once.
+"""
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .petsc_setup import init_petsc, user_options
+
+DEFAULTS = {"ksp_type": "gmres", "pc_type": "ilu", "rtol": 1e-6, "atol": 1e-15, "max_it": 10000}
+
+
+class PressureSolveError(RuntimeError):
+    """The KSP did not converge; the message names PETSc's reason and what to try."""
+
+
+@dataclass
+class SolveStats:
+    iterations: int
+    reason: int
+    reason_name: str
+    residual_norm: float        # the norm the KSP tested (preconditioned by default)
+    true_residual_norm: float   # ||b - A x||_2 of the equilibrated system
+    rhs_norm: float
+    setup_time_s: float         # Mat creation + PC set-up (e.g. the ILU factorisation)
+    solve_time_s: float
+    n_rows: int
+    nnz: int
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def _reason_names(PETSc):
+    R = PETSc.KSP.ConvergedReason
+    return {getattr(R, k): k for k in dir(R) if k.isupper() or k.startswith(("CONVERGED", "DIVERGED"))}
+
+
+class PressureSolver:
+    """One KSP on ``comm`` reused for every pressure solve of a run (collective)."""
+
+    def __init__(self, comm=None, log=None):
+        PETSc = init_petsc()
+        self.PETSc = PETSc
+        self.comm = comm or PETSc.COMM_WORLD
+        self.log = log or (lambda msg: None)
+        self._names = _reason_names(PETSc)
+        self._A = None
+        opts = PETSc.Options()
+        given = user_options()
+        if self.comm.getSize() > 1 and given.get("pc_type", DEFAULTS["pc_type"]) == "ilu":
+            # PCILU works on sequential matrices only; block Jacobi with ILU(0) blocks is
+            # PETSc's parallel form of the same preconditioner.
+            opts["pc_type"] = "bjacobi"
+            if "sub_pc_type" not in given:
+                opts["sub_pc_type"] = "ilu"
+            if self.comm.getRank() == 0:
+                self.log("note: -pc_type ilu is sequential in PETSc; using -pc_type bjacobi "
+                         "-sub_pc_type ilu on %d ranks" % self.comm.getSize())
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setType(DEFAULTS["ksp_type"])
+        ksp.getPC().setType(DEFAULTS["pc_type"] if self.comm.getSize() == 1 else "bjacobi")
+        ksp.setTolerances(rtol=DEFAULTS["rtol"], atol=DEFAULTS["atol"], max_it=DEFAULTS["max_it"])
+        ksp.setFromOptions()
+        self.ksp = ksp
+
+    @property
+    def ksp_type(self):
+        return self.ksp.getType()
+
+    @property
+    def pc_type(self):
+        return self.ksp.getPC().getType()
+
+    def tolerances(self):
+        rtol, atol, dtol, max_it = self.ksp.getTolerances()
+        return {"rtol": rtol, "atol": atol, "dtol": dtol, "max_it": max_it}
+
+    def solve(self, indptr, cols, vals, rhs, row_start, n_global, x0=None, where=""):
+        """Solves A x = rhs for this rank's rows row_start..row_start+len(rhs)-1 of the
+        n_global x n_global system given as local CSR with global column ids. Returns (x, stats);
+        raises PressureSolveError if PETSc reports divergence. Collective."""
+        PETSc = self.PETSc
+        nloc = rhs.shape[0]
+        t0 = time.perf_counter()
+        it = PETSc.IntType
+        A = PETSc.Mat().createAIJ(size=((nloc, n_global), (nloc, n_global)),
+                                  csr=(indptr.astype(it), cols.astype(it), vals), comm=self.comm)
+        A.assemble()
+        if self._A is not None:
+            self._A.destroy()
+        self._A = A
+        b = A.createVecLeft()
+        b.setArray(rhs)
+        x = A.createVecRight()
+        if x0 is not None:
+            x.setArray(x0)
+            self.ksp.setInitialGuessNonzero(True)
+        self.ksp.setOperators(A)
+        self.ksp.setUp()
+        t1 = time.perf_counter()
+        self.ksp.solve(b, x)
+        t2 = time.perf_counter()
+        reason = int(self.ksp.getConvergedReason())
+        r = b.duplicate()
+        A.mult(x, r)
+        r.aypx(-1.0, b)
+        stats = SolveStats(iterations=int(self.ksp.getIterationNumber()), reason=reason,
+                           reason_name=self._names.get(reason, str(reason)),
+                           residual_norm=float(self.ksp.getResidualNorm()),
+                           true_residual_norm=float(r.norm()), rhs_norm=float(b.norm()),
+                           setup_time_s=t1 - t0, solve_time_s=t2 - t1, n_rows=int(A.getSize()[0]),
+                           nnz=int(A.getInfo()["nz_used"]))
+        sol = x.getArray().copy()
+        for v in (b, x, r):
+            v.destroy()
+        if reason < 0:
+            raise PressureSolveError(
+                f"pressure solve {where}did not converge: {stats.reason_name} after "
+                f"{stats.iterations} iterations (residual {stats.residual_norm:.3e}, "
+                f"||b|| {stats.rhs_norm:.3e}, ksp {self.ksp_type}, pc {self.pc_type}). "
+                "Try a stronger preconditioner (-pc_type ilu or hypre), a larger -ksp_max_it, "
+                "or a looser -ksp_rtol.")
+        return sol, stats
+
+    def destroy(self):
+        if self._A is not None:
+            self._A.destroy()
+            self._A = None
+        self.ksp.destroy()

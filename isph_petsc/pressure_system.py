@@ -1,0 +1,165 @@
+"""Builds the Rankine-source pressure system of a particle configuration (no PETSc here).
+
+Glue between the ParticleSet and the numba kernels: classifies rows, sets the Rankine radii
+R_i, computes wall Neumann data and dummy elimination values, assembles the equilibrated CSR
+rows and checks that every connected block has a Dirichlet row.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .kernels import rankine
+from .kernels.graph import blocks_without_dirichlet
+from .kernels.mls import MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD
+from .kernels.neighbors import nearest_mean_distance, neighbor_csr
+from .kernels.sph import KERNEL_IDS, SUPPORT
+from .kernels.walls import dummy_values, neumann_rhs
+from .particles import DUMMY, FLUID, WALL
+
+R_CAP = 1.25        # R_i <= r_factor * R_CAP * dx: bounds the stencil radius
+R_FLOOR = 0.25      # R_i >= R_FLOOR * dx
+MIN_FLUID_NEIGHBOURS_NEUMANN = 3
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Discretisation choices of the pressure equation (isph_r_method.md 2.3-2.4, 5, 8)."""
+    kernel: str = "cubic"        # cubic | wendland
+    h_factor: float = 1.2        # smoothing length h / dx
+    r_factor: float = 0.5        # R_i / (mean distance to the 6 nearest neighbours)
+    n_theta: int = 8             # quadrature points on the Rankine circle
+    mls: str = "quadratic"       # quadratic | linear | shepard | kernel
+    equilibrate: bool = True     # row scaling before the KSP
+
+    def h(self, dx):
+        return self.h_factor * dx
+
+    def stencil_radius(self, dx):
+        return SUPPORT * self.h(dx) + self.r_factor * R_CAP * dx
+
+
+@dataclass
+class PressureSystem:
+    indptr: np.ndarray
+    cols: np.ndarray
+    vals: np.ndarray
+    rhs: np.ndarray
+    row_particle: np.ndarray     # local particle index of each row
+    row_type: np.ndarray         # per particle, rankine.NONE/INNER/...
+    row_of: np.ndarray           # per particle, global row id (-1 for dummies)
+    R: np.ndarray                # Rankine radius per particle (0 where unused)
+    mls_counts: dict = field(default_factory=dict)
+    dummy_value: np.ndarray = None  # per dummy, p_d - p_parent
+    pinned: int = 0              # Dirichlet rows added to otherwise singular blocks
+    row_start: int = 0
+    n_global: int = 0
+
+    @property
+    def n_rows(self):
+        return self.rhs.shape[0]
+
+
+def neighbours(ps, numerics, dx):
+    """CSR neighbour lists within the pressure stencil radius R_i + 2h."""
+    return neighbor_csr(ps.x, numerics.stencil_radius(dx))
+
+
+def classify_rows(ps, nbr, h):
+    """Row kind of each particle: dummies none, free-surface fluid Dirichlet, other fluid inner;
+    wall particles Neumann, or Dirichlet when dry (no fluid within 2h), or an interpolation row
+    when fewer than MIN_FLUID_NEIGHBOURS_NEUMANN fluid particles are near."""
+    indptr, idx = nbr
+    rt = np.full(len(ps), rankine.INNER, np.int8)
+    rt[ps.kind == DUMMY] = rankine.NONE
+    rt[(ps.kind == FLUID) & ps.free_surface] = rankine.DIRICHLET
+    walls = np.flatnonzero(ps.kind == WALL)
+    if walls.size:
+        src = np.repeat(np.arange(len(ps)), np.diff(indptr))
+        near = (ps.kind[idx] == FLUID) & (np.linalg.norm(ps.x[idx] - ps.x[src], axis=1) < SUPPORT * h)
+        nfluid = np.bincount(src[near], minlength=len(ps))[walls]
+        rt[walls] = np.where(nfluid == 0, rankine.DIRICHLET,
+                             np.where(nfluid < MIN_FLUID_NEIGHBOURS_NEUMANN, rankine.INTERP, rankine.NEUMANN))
+    return rt
+
+
+def rankine_radius(ps, nbr, numerics, dx):
+    """R_i = r_factor * mean distance to the 6 nearest neighbours, clamped to
+    [R_FLOOR dx, r_factor R_CAP dx] and to the distance to the nearest wall particle."""
+    indptr, idx = nbr
+    dbar = np.zeros(len(ps))
+    nearest_mean_distance(ps.x, indptr, idx, 6, dbar)
+    R = np.clip(numerics.r_factor * dbar, R_FLOOR * dx, numerics.r_factor * R_CAP * dx)
+    src = np.repeat(np.arange(len(ps)), np.diff(indptr))
+    wall = ps.kind[idx] == WALL
+    if np.any(wall):
+        d = np.linalg.norm(ps.x[idx[wall]] - ps.x[src[wall]], axis=1)
+        dmin = np.full(len(ps), np.inf)
+        np.minimum.at(dmin, src[wall], d)
+        R = np.minimum(R, dmin)
+    R[ps.kind != FLUID] = 0.0
+    return R
+
+
+def global_rows(row_type, n_owned, row_start=0):
+    """Global row ids: owned non-dummy particles numbered from row_start in particle order."""
+    row_of = np.full(row_type.shape[0], -1, np.int64)
+    own = np.flatnonzero(row_type[:n_owned] != rankine.NONE)
+    row_of[own] = row_start + np.arange(own.size)
+    return row_of
+
+
+def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_star, dt, gamma,
+                             p_dirichlet=None, row_type=None, row_start=0, n_global=None):
+    """The equilibrated pressure system at the particles' current positions.
+
+    ustar: predicted velocity u* (n, 2) of every particle (dummies copy their parent's);
+    wall_vel: wall velocity U^{n+1} (n, 2); rho_star: summation density (n,);
+    p_dirichlet: prescribed pressure of Dirichlet particles (default 0).
+    """
+    h = numerics.h(dx)
+    kern = KERNEL_IDS[numerics.kernel]
+    order = MLS_ORDERS[numerics.mls]
+    if row_type is None:
+        row_type = classify_rows(ps, nbr, h)
+    R = rankine_radius(ps, nbr, numerics, dx)
+    wall_rhs = np.zeros(len(ps))
+    neumann_rhs(ps.kind == WALL, ps.normal, ustar, wall_vel, rho0, dt, wall_rhs)
+    dval = np.zeros(len(ps))
+    dummy_values(ps.kind == DUMMY, ps.parent, ps.offset, ps.face_normals, ustar, wall_vel, rho0,
+                 dt, dval)
+    pD = np.zeros(len(ps)) if p_dirichlet is None else p_dirichlet
+    pinned = 0
+    for _ in range(2):
+        row_of = global_rows(row_type, ps.n_owned, row_start)
+        indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
+            ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dval, pD, R, ps.normal,
+            wall_rhs, ustar, rho_star, nbr[0], nbr[1], h, kern, order, numerics.n_theta, gamma,
+            rho0, dt, dx, numerics.equilibrate)
+        singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
+        if not singular.any():
+            break
+        # pin the lowest-density particle of each pure-Neumann block (isph_r_method.md 4)
+        row_type = row_type.copy()
+        for comp in np.unique(root[singular]):
+            cand = row_particle[root == comp]
+            key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
+            row_type[cand[np.argmin(key)]] = rankine.DIRICHLET
+            pinned += 1
+    mls_counts = {"quadratic": int(counts[2 + 9]), "linear": int(counts[ORDER_LINEAR + 9]),
+                  "shepard": int(counts[ORDER_SHEPARD + 9]), "kernel": int(counts[ORDER_KERNEL + 9]),
+                  "no_nodes": int(counts[ORDER_NONE + 9]), "neumann_to_interp": int(counts[19])}
+    return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
+                          row_type=row_type, row_of=row_of, R=R, mls_counts=mls_counts,
+                          dummy_value=dval,
+                          pinned=pinned, row_start=row_start,
+                          n_global=rhs.shape[0] if n_global is None else n_global)
+
+
+def pressure_of_particles(ps, system, solution):
+    """Per-particle pressure from the solution: unknowns take their value, dummies the
+    elimination p_d = p_parent + dummy_value (owned particles; ghosts come from the halo)."""
+    p = np.zeros(len(ps))
+    p[system.row_particle] = solution
+    d = np.flatnonzero(ps.kind[: ps.n_owned] == DUMMY)
+    p[d] = p[ps.parent[d]] + system.dummy_value[d]
+    return p
