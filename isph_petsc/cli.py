@@ -93,8 +93,10 @@ def cmd_run(argv):
     except PressureSolveError as e:
         return _err(f"{e} Partial output kept as {out}.partial.", 3)
     except PETSc.Error as e:
-        return _err(f"PETSc rejected the options or the system ({e}); check the PETSc options "
-                    f"given: {' '.join(petsc) or '(none)'}", 2)
+        lines = [ln.split("] ", 1)[-1].strip() for ln in str(e).splitlines() if ln.strip()]
+        why = next((ln for ln in reversed(lines) if "Unable" in ln or "Unknown" in ln), lines[-1])
+        return _err(f"PETSc rejected the options: {why} (PETSc error {e.ierr}); check the PETSc "
+                    f"options given: {' '.join(petsc) or '(none)'}", 2)
     if not run_opts["quiet"]:
         print_summary(s, out, summary)
     return 0

@@ -28,6 +28,10 @@ class RunWriter:
         self.path = os.path.abspath(path)
         self.partial = self.path + ".partial"
         os.makedirs(os.path.dirname(self.path), exist_ok=True)
+        # a stale result of an earlier run must not survive next to this run's (partial) output
+        for stale in (self.path, os.path.splitext(self.path)[0] + ".xdmf"):
+            if os.path.exists(stale):
+                os.remove(stale)
         self.f = h5py.File(self.partial, "w")
         m = self.f.create_group("meta")
         for k, v in meta.items():

@@ -93,6 +93,8 @@ class PressureSolver:
                                   csr=(indptr.astype(it), cols.astype(it), vals), comm=self.comm)
         A.assemble()
         if self._A is not None:
+            if self._A.getSizes() != A.getSizes():
+                self.ksp.reset()  # keeps type and options; frees the old-size work vectors
             self._A.destroy()
         self._A = A
         b = A.createVecLeft()

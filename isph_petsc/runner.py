@@ -84,6 +84,8 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
             "n_dummy": ps.n_dummy, "dx": scene.dx, "rho0": scene.rho0,
             "gravity": list(scene.gravity), "ksp_type": solver.ksp_type, "pc_type": solver.pc_type,
             "info": scene.info}
+    if summary_path and os.path.exists(summary_path):
+        os.remove(summary_path)
     writer = RunWriter(output, meta, probe_names=tuple(scene.probes))
     step = PressureStep(scene, solver, timer)
     stats_all = []

@@ -1,0 +1,57 @@
+"""Manufactured Poisson problem for verifying the Rankine-source rows (isph_r_method.md 2.3, 7).
+
+Unit square, exact p = sin(pi x) sin(pi y). Interior particles carry inner rows; the boundary
+row and three layers outside it are Dirichlet particles holding the exact value, so the MLS
+supports are complete. The source reaches the rows the way it does in a real step, through a
+predicted velocity u* = (dt/rho) grad p_exact (gamma = 0), so the discrete problem is
+A p = B(u*) with B the seed's semi-analytical disk integral.
+"""
+import math
+
+import numpy as np
+
+from .kernels.neighbors import neighbor_csr
+from .particles import FLUID, ParticleSet
+from .pressure_system import assemble_pressure_system, neighbours, pressure_of_particles
+
+
+def exact(x):
+    return np.sin(math.pi * x[:, 0]) * np.sin(math.pi * x[:, 1])
+
+
+def exact_gradient(x):
+    return math.pi * np.column_stack([np.cos(math.pi * x[:, 0]) * np.sin(math.pi * x[:, 1]),
+                                      np.sin(math.pi * x[:, 0]) * np.cos(math.pi * x[:, 1])])
+
+
+def build(n, jitter=0.0, seed=0, layers=3):
+    """Particles of the n x n problem (dx = 1/n): returns (ParticleSet, interior mask)."""
+    dx = 1.0 / n
+    k = np.arange(-layers, n + layers + 1)
+    I, J = np.meshgrid(k, k, indexing="xy")
+    I, J = I.ravel(), J.ravel()
+    x = np.column_stack([I * dx, J * dx]).astype(float)
+    interior = (I > 0) & (I < n) & (J > 0) & (J < n)
+    if jitter > 0:
+        rng = np.random.default_rng(seed)
+        x[interior] += rng.uniform(-jitter, jitter, size=(interior.sum(), 2)) * dx
+    m = x.shape[0]
+    ps = ParticleSet(x=x, kind=np.full(m, FLUID, np.int8), vol=np.full(m, dx * dx),
+                     gid=np.arange(m), free_surface=~interior)
+    return ps, interior
+
+
+def solve(n, numerics, solver, jitter=0.0, seed=0, rho=1000.0, dt=1e-3):
+    """RMS and max error of the computed pressure over the interior, and the solve stats."""
+    ps, interior = build(n, jitter, seed)
+    dx = 1.0 / n
+    nbr = neighbours(ps, numerics, dx)
+    ustar = dt / rho * exact_gradient(ps.x)
+    pex = exact(ps.x)
+    system = assemble_pressure_system(ps, nbr, numerics, dx, rho, ustar, np.zeros_like(ustar),
+                                      np.full(len(ps), rho), dt, gamma=0.0, p_dirichlet=pex)
+    sol, stats = solver.solve(system.indptr, system.cols, system.vals, system.rhs, 0,
+                              system.n_rows)
+    p = pressure_of_particles(ps, system, sol)
+    e = p[interior] - pex[interior]
+    return float(np.sqrt(np.mean(e ** 2))), float(np.abs(e).max()), stats

@@ -1,0 +1,25 @@
+"""Manufactured Poisson problem (isph_r_method.md 7, rung 3): p = sin(pi x) sin(pi y) with the
+source delivered through u* = (dt/rho) grad p. Quadratic MLS makes the Rankine-source operator
+consistent, so the error must fall at second order in dx (the issue asks order >= 1.8), on a
+lattice and on a 20 %-jittered cloud."""
+import numpy as np
+import pytest
+
+from isph_petsc import manufactured
+from isph_petsc.pressure_system import Numerics
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_second_order_convergence(petsc_solver, jitter):
+    ns = np.array([20, 40, 80])
+    err = np.array([manufactured.solve(n, Numerics(), petsc_solver, jitter=jitter)[0] for n in ns])
+    order = np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0]
+    assert order >= 1.8, (err, order)
+    assert err[-1] < 2e-4      # design note's prototype: 1.3e-4 (lattice), 6.2e-5 (jitter) at 80
+
+
+def test_linear_mls_does_not_converge(petsc_solver):
+    # the design note's key finding: linear-consistent interpolation stalls (O(1) Laplacian error)
+    ns = np.array([20, 40, 80])
+    err = np.array([manufactured.solve(n, Numerics(mls="linear"), petsc_solver)[0] for n in ns])
+    assert np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0] < 1.0

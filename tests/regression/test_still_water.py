@@ -1,0 +1,75 @@
+"""Still water (seed Sec. 5) through the command line, as a user runs it.
+
+With quadratic (or linear) MLS, the wall rows, dummy elimination and Dirichlet top row are all
+exact for a linear pressure, so the discrete solution is hydrostatic up to the solver tolerance
+(isph_r_method.md 3 and 7): with rtol 1e-10 and O(1) equilibrated rows the error must be far
+below 1e-5 rho g h, on a lattice and on a 20 %-jittered cloud.
+"""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import run_cli
+
+
+def run_still_water(tmp_path, *args, name="sw"):
+    out, summ = tmp_path / f"{name}.h5", tmp_path / f"{name}.json"
+    p = run_cli(["run", "still_water", "--output", str(out), "--summary", str(summ), "--quiet", *args])
+    assert p.returncode == 0, p.stderr
+    return json.loads(summ.read_text()), out
+
+
+@pytest.mark.parametrize("jitter", ["0", "0.2"])
+def test_hydrostatic_to_solver_tolerance(tmp_path, jitter):
+    s, _ = run_still_water(tmp_path, "--ny", "50", "--jitter", jitter, "-ksp_rtol", "1e-10")
+    assert s["solver"]["all_converged"]
+    assert s["metrics"]["p_error_max_rel"] < 1e-5
+    assert s["mls_evaluations"]["quadratic"] > 0 and s["mls_evaluations"]["no_nodes"] == 0
+
+
+def test_seed_probe_at_least_as_good_as_seed_best(tmp_path):
+    # seed Table 4, Ny = 50: best (GMRES) 0.49012 against 0.49000, i.e. 2.4e-4 relative
+    s, _ = run_still_water(tmp_path, "--ny", "50", "-ksp_type", "gmres", "-pc_type", "ilu")
+    m = s["metrics"]
+    assert m["p_probe_exact_over_rho_g"] == pytest.approx(0.49, abs=1e-12)
+    assert abs(m["p_probe_over_rho_g"] - 0.49) / 0.49 <= 2.4e-4
+    assert s["solver"]["iterations_max"] <= 32          # the seed's GMRES + ILU(0) count
+
+
+@pytest.mark.parametrize("ksp", ["cgs", "bcgs", "gmres"])
+@pytest.mark.parametrize("pc", ["none", "jacobi", "ilu"])
+def test_all_seed_solver_combinations_converge(tmp_path, ksp, pc):
+    s, _ = run_still_water(tmp_path, "--ny", "50", "-ksp_type", ksp, "-pc_type", pc, name=ksp + pc)
+    sol = s["solver"]
+    assert (sol["ksp_type"], sol["pc_type"]) == (ksp, pc)
+    assert sol["all_converged"], sol
+    # rtol 1e-6 on the equilibrated system: the hydrostatic error follows the solver tolerance
+    assert s["metrics"]["p_error_max_rel"] < 1e-4
+
+
+def test_output_layout(tmp_path):
+    s, out = run_still_water(tmp_path, "--ny", "20")
+    with h5py.File(out, "r") as f:
+        assert f["meta"].attrs["status"] == "complete"
+        assert json.loads(f["meta"].attrs["parameters"])["ny"] == 20
+        P = f["particles"]
+        n = P["position"].shape[0]
+        assert n == s["n_fluid"] + s["n_wall"] + s["n_dummy"]
+        for k in ("velocity", "pressure", "kind", "free_surface", "gid", "density", "row_type"):
+            assert P[k].shape[0] == n
+        assert sorted(P["gid"][...]) == list(range(n))
+        kind, fs, y = P["kind"][...], P["free_surface"][...], P["position"][:, 1]
+        assert np.all(fs[kind == 0] == (np.isclose(y[kind == 0], 0.5)))
+        assert f["solver/iterations"].shape == (1,) and f["solver/reason"][0] > 0
+        assert f["probes/time"].shape == (1,) and f["probes/p_probe"].shape == (1,)
+    xdmf = out.with_suffix(".xdmf").read_text()
+    assert f"{out.name}:/snapshots/000000/position" in xdmf and "Polyvertex" in xdmf
+
+
+def test_petsc_options_reach_the_solver(tmp_path):
+    s, _ = run_still_water(tmp_path, "--ny", "20", "-ksp_type", "bcgs", "-pc_type", "jacobi",
+                           "-ksp_rtol", "1e-9", "-ksp_max_it", "777")
+    assert (s["solver"]["ksp_type"], s["solver"]["pc_type"]) == ("bcgs", "jacobi")
+    assert s["solver"]["rtol"] == 1e-9 and s["solver"]["max_it"] == 777

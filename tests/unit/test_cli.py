@@ -1,0 +1,66 @@
+"""Bad input gets one clear message naming the value and the fix, a non-zero exit, and no
+output that could be mistaken for a result."""
+import json
+
+import h5py
+import pytest
+
+from conftest import run_cli
+from isph_petsc.petsc_setup import split_petsc_args
+
+BAD = [
+    (["run", "nosuch"], 2, "unknown case 'nosuch'"),
+    (["run", "still_water", "--ny", "0"], 2, "--ny 0: must be >= 2"),
+    (["run", "still_water", "--ny", "abc"], 2, "--ny 'abc': expected int"),
+    (["run", "still_water", "--jitter", "0.5"], 2, "--jitter 0.5: must be <= 0.3"),
+    (["run", "still_water", "--dx", "-0.01"], 2, "--dx -0.01: must be > 0"),
+    (["run", "still_water", "--dx", "0.02"], 2, "contradicts --ny 50"),
+    (["run", "still_water", "--depth", "0.5", "--length", "1.005", "--ny", "20"], 2,
+     "not a whole number of particle spacings"),
+    (["run", "still_water", "--bogus", "3"], 2, "unknown parameter '--bogus'"),
+    (["run", "still_water", "--ny"], 2, "--ny needs a value"),
+    (["run", "still_water", "--kernel", "gauss"], 2, "must be one of cubic, wendland"),
+    (["run", "still_water", "--t-end", "1"], 2, "--t-end 1: time stepping is not available"),
+    (["run", "still_water", "--gamma", "nan"], 2, "--gamma nan: must be a finite number"),
+    (["run", "still_water", "--ny", "20", "-ksp_type", "foo"], 2, "Unable to find requested KSP type foo"),
+    (["run", "still_water", "--ny", "20", "-pc_type", "nosuchpc"], 2, "Unable to find requested PC type nosuchpc"),
+    (["run", "still_water", "--ny", "20", "-pc_type", "none", "-ksp_max_it", "2"], 3,
+     "did not converge: DIVERGED_MAX_IT after 2 iterations"),
+    (["frobnicate"], 2, "unknown command 'frobnicate'"),
+]
+
+
+@pytest.mark.parametrize("args,code,message", BAD, ids=[" ".join(b[0][1:]) or b[0][0] for b in BAD])
+def test_bad_input_is_reported_clearly(tmp_path, args, code, message):
+    out = tmp_path / "o.h5"
+    p = run_cli(args + ["--output", str(out), "--quiet"] if args[0] == "run" else args)
+    assert p.returncode == code, (p.returncode, p.stderr)
+    assert message in p.stderr
+    assert p.stderr.count("error:") == 1
+    assert not out.exists() and not (tmp_path / "o.summary.json").exists()
+    if code == 3:   # a failed solve leaves the partial file, marked as failed
+        with h5py.File(str(out) + ".partial", "r") as f:
+            assert f["meta"].attrs["status"].startswith("failed")
+
+
+def test_unused_petsc_option_is_reported(tmp_path):
+    p = run_cli(["run", "still_water", "--ny", "20", "--output", str(tmp_path / "o.h5"), "--quiet",
+                 "-ksp_rtoll", "1e-3"])
+    assert p.returncode == 0
+    assert "never used (misspelt?): -ksp_rtoll" in p.stderr
+    s = json.loads((tmp_path / "o.summary.json").read_text())
+    assert s["unused_petsc_options"] == ["-ksp_rtoll"]
+
+
+def test_cases_lists_parameters_and_defaults():
+    p = run_cli(["cases"])
+    assert p.returncode == 0
+    assert "still_water" in p.stdout and "--ny" in p.stdout and "default 50" in p.stdout
+
+
+def test_split_petsc_args():
+    app, petsc = split_petsc_args(
+        ["--ny", "30", "-ksp_type", "bcgs", "-ksp_monitor", "--gamma", "-0.1", "-ksp_atol", "-1e-3",
+         "--quiet", "-pc_type", "ilu"], {"--ny", "--gamma"})
+    assert app == ["--ny", "30", "--gamma", "-0.1", "--quiet"]
+    assert petsc == ["-ksp_type", "bcgs", "-ksp_monitor", "-ksp_atol", "-1e-3", "-pc_type", "ilu"]

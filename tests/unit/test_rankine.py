@@ -1,0 +1,67 @@
+"""Inner Rankine-source rows (seed Eq. 17): A applied to |x - x_i|^2 gives R_i^2, constants give
+0, and the semi-analytical source of a linear u* is (R^2/4) div u* (isph_r_method.md 2.1-2.2)."""
+import numpy as np
+import pytest
+
+from isph_petsc.kernels import rankine
+from isph_petsc.particles import FLUID, ParticleSet
+from isph_petsc.pressure_system import Numerics, global_rows, neighbours, rankine_radius
+
+
+def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0):
+    dx = 0.1
+    k = np.arange(12)
+    I, J = np.meshgrid(k, k)
+    x = np.column_stack([I.ravel(), J.ravel()]) * dx
+    x += np.random.default_rng(seed).uniform(-jitter, jitter, x.shape) * dx
+    m = len(x)
+    ps = ParticleSet(x=x, kind=np.full(m, FLUID, np.int8), vol=np.full(m, dx * dx), gid=np.arange(m))
+    num = Numerics(n_theta=n_theta)
+    nbr = neighbours(ps, num, dx)
+    R = rankine_radius(ps, nbr, num, dx)
+    rt = np.full(m, rankine.INNER, np.int8)
+    row_of = global_rows(rt, m)
+    z = np.zeros(m)
+    u = np.zeros((m, 2)) if ustar is None else ustar(x)
+    out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
+                                u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
+                                gamma, 1000.0, 1.0, dx, equilibrate)
+    # rows whose whole stencil lies inside the cloud
+    inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
+    return x, R, out, inner
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+@pytest.mark.parametrize("n_theta", [4, 8, 16])
+def test_row_applied_to_r_squared_gives_R_squared(jitter, n_theta):
+    x, R, (indptr, cols, vals, *_), inner = rows_on_cloud(jitter, n_theta)
+    assert inner.size > 10
+    for i in inner:
+        c, v = cols[indptr[i]:indptr[i + 1]], vals[indptr[i]:indptr[i + 1]]
+        p = np.sum((x[c] - x[i]) ** 2, axis=1)
+        assert v @ p == pytest.approx(R[i] ** 2, rel=1e-10)
+        assert abs(v.sum()) < 1e-12 * np.abs(v).sum()          # constants are in the null space
+
+
+def test_equilibrated_rows_have_positive_order_one_diagonal():
+    x, R, (indptr, cols, vals, *_), inner = rows_on_cloud(0.0, equilibrate=True)
+    for i in inner:
+        c, v = cols[indptr[i]:indptr[i + 1]], vals[indptr[i]:indptr[i + 1]]
+        d = v[c == i][0]
+        assert 1.0 < d < 10.0
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_source_of_linear_velocity_is_scaled_divergence(jitter):
+    G = np.array([[0.3, -1.1], [0.7, 0.5]])           # div u* = 0.8
+    rho, dt = 1000.0, 1.0
+    x, R, out, inner = rows_on_cloud(jitter, ustar=lambda x: (x - 0.3) @ G.T)
+    rhs = out[3]
+    for i in inner:
+        assert rhs[i] == pytest.approx(rho / dt * R[i] ** 2 / 4 * np.trace(G), rel=1e-10)
+
+
+def test_density_term_of_source():
+    x, R, out, inner = rows_on_cloud(0.0, gamma=0.3)
+    # rho* = rho0 here, so the density term vanishes and the zero velocity gives no source
+    assert np.abs(out[3][inner]).max() == 0.0
