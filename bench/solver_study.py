@@ -216,7 +216,9 @@ def table5(runner, pcs, repeats):
             "matrix-vector products (and 2 PC applications) per iteration, GMRES 1, so the "
             "matvec columns are 2 × iterations for CGS/BiCGStab and 1 × for GMRES; compare "
             "matvecs, not iterations, across methods. The seed's matvecs are estimated the same "
-            "way. Timings are machine-dependent; compare ratios, not absolute values.")
+            "way. PETSc's GMRES restarts every 30 iterations by default (-ksp_gmres_restart), "
+            "which matters for the weakly preconditioned runs. Timings are machine-dependent; "
+            "compare ratios, not absolute values.")
     return text, groups
 
 

@@ -119,9 +119,13 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
     h = numerics.h(dx)
     kern = KERNEL_IDS[numerics.kernel]
     order = MLS_ORDERS[numerics.mls]
+    rt = np.empty(len(ps), np.int8)
+    R = np.empty(len(ps))
+    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], h,
+                                numerics.r_factor, R_FLOOR * dx, numerics.r_factor * R_CAP * dx,
+                                MIN_FLUID_NEIGHBOURS_NEUMANN, rt, R)
     if row_type is None:
-        row_type = classify_rows(ps, nbr, h)
-    R = rankine_radius(ps, nbr, numerics, dx)
+        row_type = rt
     wall_rhs = np.zeros(len(ps))
     neumann_rhs(ps.kind == WALL, ps.normal, ustar, wall_vel, rho0, dt, wall_rhs)
     dval = np.zeros(len(ps))

@@ -233,3 +233,55 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
         r += 1
         indptr[r] = cur
     return indptr, cols[:cur].copy(), vals[:cur].copy(), rhs, row_particle, dlink, counts
+
+
+@njit(cache=True)
+def classify_and_radius(x, kind, free_surface, nbr_ptr, nbr_idx, h, r_factor, r_min, r_max,
+                        min_fluid_neumann, row_type, R):
+    """Row kind and Rankine radius of every particle in one pass over the neighbour lists.
+
+    kind: 0 fluid, 1 wall, 2 dummy. Fluid: DIRICHLET if on the free surface, else INNER, with
+    R_i = r_factor * (mean distance to its 6 nearest neighbours) clamped to [r_min, r_max] and to
+    the distance to the nearest wall particle. Wall: DIRICHLET when dry (no fluid within 2h),
+    INTERP with fewer than min_fluid_neumann fluid neighbours, else NEUMANN. Dummy: NONE."""
+    best = np.empty(6)
+    support2 = (2.0 * h) ** 2
+    for i in range(x.shape[0]):
+        R[i] = 0.0
+        k = kind[i]
+        if k == 2:
+            row_type[i] = NONE
+            continue
+        nfl = 0
+        m = 0
+        dwall = np.inf
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            d2 = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
+            if k == 1:
+                if kind[j] == 0 and d2 < support2:
+                    nfl += 1
+                continue
+            d = math.sqrt(d2)
+            if kind[j] == 1 and d < dwall:
+                dwall = d
+            if m < 6:
+                pos = m
+                m += 1
+            elif d < best[5]:
+                pos = 5
+            else:
+                continue
+            while pos > 0 and best[pos - 1] > d:
+                best[pos] = best[pos - 1]
+                pos -= 1
+            best[pos] = d
+        if k == 1:
+            row_type[i] = DIRICHLET if nfl == 0 else (INTERP if nfl < min_fluid_neumann else NEUMANN)
+            continue
+        row_type[i] = DIRICHLET if free_surface[i] else INNER
+        acc = 0.0
+        for t in range(m):
+            acc += best[t]
+        r = r_factor * acc / m if m > 0 else r_max
+        R[i] = min(max(r, r_min), r_max, dwall)

@@ -65,3 +65,21 @@ def test_density_term_of_source():
     x, R, out, inner = rows_on_cloud(0.0, gamma=0.3)
     # rho* = rho0 here, so the density term vanishes and the zero velocity gives no source
     assert np.abs(out[3][inner]).max() == 0.0
+
+
+def test_fused_classification_matches_reference():
+    """The numba one-pass classify_and_radius equals the plain numpy definitions."""
+    from isph_petsc.geometry import assemble_scene_particles, fluid_block, rectangular_tank
+    from isph_petsc.pressure_system import R_CAP, R_FLOOR, classify_rows
+    dx = 0.05
+    fl, top = fluid_block(dx, dx, 19, 6, dx, 1000.0, jitter=0.2, keep_top_row_height=True)
+    fl.free_surface[:] = top
+    ps = assemble_scene_particles([fl, rectangular_tank(1.0, 0.5, dx)])   # walls above the water: dry
+    num = Numerics()
+    nbr = neighbours(ps, num, dx)
+    rt, R = np.empty(len(ps), np.int8), np.empty(len(ps))
+    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], num.h(dx),
+                                num.r_factor, R_FLOOR * dx, num.r_factor * R_CAP * dx, 3, rt, R)
+    assert np.array_equal(rt, classify_rows(ps, nbr, num.h(dx)))
+    assert np.allclose(R, rankine_radius(ps, nbr, num, dx), rtol=1e-14, atol=0)
+    assert np.any(rt == rankine.DIRICHLET) and np.any(rt[ps.kind == 1] == rankine.DIRICHLET)

@@ -1,0 +1,107 @@
+"""Per-stage time of one pressure assembly + solve on the still-water tank, at about 5,000 and
+20,000 particles (issue target: assembly + solve for 20,000 particles under 0.15 s on one core).
+
+    .venv/bin/python bench/assembly_timing.py [--quick] [--repeat 5] [--out bench/results]
+
+Stages: neighbours (cell-list search), pressure_rows (row classification, Rankine radii, wall
+data and the numba MLS/Rankine rows), petsc_assembly (AIJ from CSR + PC set-up, e.g. ILU(0)),
+ksp_solve. Each figure is the minimum over --repeat runs in one warm process (numba cache
+loaded, first call discarded). Also reports numba start-up: a cold compile and a warm (cached) run.
+"""
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def one(ny, numerics, solver):
+    from isph_petsc.cases import still_water
+    from isph_petsc.config import COMMON_PARAMS
+    from isph_petsc.runner import build_scene
+    from isph_petsc.stepper import PressureStep, StageTimer
+    params = {p.name: p.default for p in COMMON_PARAMS + still_water.PARAMS}
+    params["ny"] = ny
+    scene = build_scene(still_water, params)
+    timer = StageTimer()
+    step = PressureStep(scene, solver, timer)
+    t0 = time.perf_counter()
+    stats = step.hydrostatic_solve()
+    total = time.perf_counter() - t0
+    d = timer.as_dict()
+    d["total"] = total
+    return d, stats, len(scene.particles), step.last_system.n_rows
+
+
+def startup_times():
+    """Wall time of `isph-petsc run still_water --ny 20` with an empty numba cache, then warm."""
+    exe = [sys.executable, "-m", "isph_petsc", "run", "still_water", "--ny", "20", "--quiet"]
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        for label in ("cold_compile_s", "warm_cached_s"):
+            t0 = time.perf_counter()
+            subprocess.run(exe + ["--output", os.path.join(tmp, "o.h5")], check=True, env=env,
+                           cwd=tmp, capture_output=True)
+            out[label] = round(time.perf_counter() - t0, 3)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="5k only, 2 repeats, no start-up timing")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
+    a = ap.parse_args()
+    from isph_petsc.petsc_setup import init_petsc
+    PETSc = init_petsc([])
+    from isph_petsc.pressure import PressureSolver
+    solver = PressureSolver()
+    sizes = [50] if a.quick else [50, 100]
+    rep = 2 if a.quick else a.repeat
+    rows = []
+    for ny in sizes:
+        one(ny, None, solver)   # warm-up (numba cache load, first PETSc set-up)
+        runs = [one(ny, None, solver) for _ in range(rep)]
+        best = {k: min(r[0][k] for r in runs) for k in runs[0][0]}
+        d, st, n, nrows = runs[0]
+        rows.append({"ny": ny, "particles": n, "unknowns": nrows, "iterations": st.iterations,
+                     "nnz_per_row": st.nnz / st.n_rows, "ksp": solver.ksp_type, "pc": solver.pc_type,
+                     "stages_min_s": best,
+                     "assembly_plus_solve_s": best["pressure_rows"] + best["petsc_assembly"] + best["ksp_solve"]})
+    res = {"benchmark": "assembly_timing", "machine": platform.processor() or platform.machine(),
+           "cpu": next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?"),
+           "petsc": ".".join(map(str, PETSc.Sys.getVersion())), "date": time.strftime("%Y-%m-%d"),
+           "repeat": rep, "rows": rows}
+    if not a.quick:
+        res["startup"] = startup_times()
+    lines = ["| particles | unknowns | nnz/row | neighbours [s] | pressure_rows [s] | petsc_assembly [s] | ksp_solve [s] | its | rows+assembly+solve [s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        s = r["stages_min_s"]
+        lines.append(f"| {r['particles']} | {r['unknowns']} | {r['nnz_per_row']:.1f} | {s['neighbours']:.4f} | "
+                     f"{s['pressure_rows']:.4f} | {s['petsc_assembly']:.4f} | {s['ksp_solve']:.4f} | "
+                     f"{r['iterations']} | {r['assembly_plus_solve_s']:.4f} |")
+    if "startup" in res:
+        lines.append("")
+        lines.append(f"numba start-up (`isph-petsc run still_water --ny 20`, whole process): cold compile "
+                     f"{res['startup']['cold_compile_s']} s, warm cache {res['startup']['warm_cached_s']} s")
+    md = "\n".join(lines)
+    print(md)
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "assembly_timing.json"), "w") as f:
+        json.dump(res, f, indent=2)
+    with open(os.path.join(a.out, "assembly_timing.md"), "w") as f:
+        f.write(f"Still-water tank, {res['ksp'] if False else rows[0]['ksp']}+{rows[0]['pc']}, rtol 1e-6, {res['cpu']}, PETSc {res['petsc']}, {res['date']}\n\n" + md + "\n")
+
+
+if __name__ == "__main__":
+    main()
