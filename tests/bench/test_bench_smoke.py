@@ -1,0 +1,26 @@
+"""The benchmarks' --quick versions run and write their tables (figures themselves are not
+asserted: timings never are). The solver study must show every seed configuration converged."""
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_solver_study_quick(tmp_path):
+    p = subprocess.run([sys.executable, "bench/solver_study.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    md = (tmp_path / "solver_study.md").read_text()
+    for t in ("Table 4", "Table 5", "Table 6"):
+        assert t in md
+    assert "DIVERGED" not in md
+    json.loads((tmp_path / "solver_study.json").read_text())
+
+
+def test_assembly_timing_quick(tmp_path):
+    p = subprocess.run([sys.executable, "bench/assembly_timing.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    res = json.loads((tmp_path / "assembly_timing.json").read_text())
+    assert res["rows"][0]["unknowns"] == 5151
