@@ -10,7 +10,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from .particles import DUMMY, WALL
+from .kernels import rankine
+from .particles import FLUID
 from .pressure_system import assemble_pressure_system, neighbours, pressure_of_particles
 
 
@@ -60,6 +61,7 @@ class PressureStep:
         self.timer.add("petsc_assembly", stats.setup_time_s)
         self.timer.add("ksp_solve", t3 - t2 - stats.setup_time_s)
         ps.p[:] = pressure_of_particles(ps, system, sol)
-        ps.free_surface[:] = system.row_type == 3  # Dirichlet rows, incl. dry walls / pins
+        # fluid Dirichlet rows (the free surface, plus any particle pinned in a singular block)
+        ps.free_surface[:] = (system.row_type == rankine.DIRICHLET) & (ps.kind == FLUID)
         self.last_system = system
         return stats

@@ -42,9 +42,9 @@ def _basis(order, X, Y, q):
 
 
 @njit(cache=True)
-def _cholesky_solve_e1(M, m, a):
-    """Solves M a = e_1 in place (M overwritten by its Cholesky factor). Returns an estimate of
-    cond(M) = (max L_ii / min L_ii)^2, or inf if M is not numerically positive definite."""
+def _cholesky_factor(M, m):
+    """Overwrites the lower triangle of M[:m, :m] with its Cholesky factor L. Returns an estimate
+    of cond(M) = (max L_ii / min L_ii)^2, or inf if M is not numerically positive definite."""
     lmax = 0.0
     lmin = np.inf
     for j in range(m):
@@ -62,18 +62,33 @@ def _cholesky_solve_e1(M, m, a):
             for k in range(j):
                 t -= M[i, k] * M[j, k]
             M[i, j] = t / d
-    # forward: L z = e1 ; back: L^T a = z
-    for i in range(m):
-        t = 1.0 if i == 0 else 0.0
-        for k in range(i):
-            t -= M[i, k] * a[k]
-        a[i] = t / M[i, i]
-    for i in range(m - 1, -1, -1):
-        t = a[i]
-        for k in range(i + 1, m):
-            t -= M[k, i] * a[k]
-        a[i] = t / M[i, i]
     return (lmax / lmin) ** 2
+
+
+@njit(cache=True)
+def _cholesky_solve(M, m, b):
+    """Solves L L^T z = b in place (b overwritten by z), L from ``_cholesky_factor``."""
+    for i in range(m):
+        t = b[i]
+        for k in range(i):
+            t -= M[i, k] * b[k]
+        b[i] = t / M[i, i]
+    for i in range(m - 1, -1, -1):
+        t = b[i]
+        for k in range(i + 1, m):
+            t -= M[k, i] * b[k]
+        b[i] = t / M[i, i]
+
+
+@njit(cache=True)
+def _cholesky_solve_e1(M, m, a):
+    """Solves M a = e_1 (M overwritten by its factor); returns the cond estimate (inf: failed)."""
+    cond = _cholesky_factor(M, m)
+    if cond < np.inf:
+        for i in range(m):
+            a[i] = 1.0 if i == 0 else 0.0
+        _cholesky_solve(M, m, a)
+    return cond
 
 
 @njit(cache=True)
@@ -244,29 +259,18 @@ def mls_point(ex, ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
                 if i < m:
                     M[i, k] = Mp[t]
                 t += 1
-        cond = _cholesky_solve_e1(M, m, a)
+        cond = _cholesky_factor(M, m)
         if cond <= COND_MAX:
-            # a = M^{-1} e1 in the basis centred at x_c; the value at (X, Y) needs
-            # M^{-1} q(X, Y): solve again with that right-hand side using the factor in M.
-            b0 = 1.0
+            # F_j = w_j q_j^T M^{-1} q(X, Y): the basis is centred at x_c, not at the point
             rhs = a
-            rhs[0] = b0
+            rhs[0] = 1.0
             rhs[1] = X
             rhs[2] = Y
             if m == 6:
                 rhs[3] = X * X
                 rhs[4] = X * Y
                 rhs[5] = Y * Y
-            for i in range(m):
-                tt = rhs[i]
-                for k in range(i):
-                    tt -= M[i, k] * rhs[k]
-                rhs[i] = tt / M[i, i]
-            for i in range(m - 1, -1, -1):
-                tt = rhs[i]
-                for k in range(i + 1, m):
-                    tt -= M[k, i] * rhs[k]
-                rhs[i] = tt / M[i, i]
+            _cholesky_solve(M, m, rhs)
             for s in range(nc):
                 w = F[s]
                 if w != 0.0:

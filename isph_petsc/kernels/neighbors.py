@@ -87,6 +87,23 @@ def neighbor_csr(x, radius):
     return indptr, indices
 
 
+@njit(cache=True, inline="always")
+def insert_smallest(best, m, k, d):
+    """Keeps best[:m] the sorted m <= k smallest values seen; inserts d; returns the new m."""
+    if m < k:
+        pos = m
+        m += 1
+    elif d < best[k - 1]:
+        pos = k - 1
+    else:
+        return m
+    while pos > 0 and best[pos - 1] > d:
+        best[pos] = best[pos - 1]
+        pos -= 1
+    best[pos] = d
+    return m
+
+
 @njit(cache=True)
 def nearest_mean_distance(x, indptr, indices, k, out):
     """out[i] = mean distance from i to its k nearest neighbours in the CSR list (or to all of
@@ -97,18 +114,7 @@ def nearest_mean_distance(x, indptr, indices, k, out):
         for s in range(indptr[i], indptr[i + 1]):
             j = indices[s]
             d = math.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2)
-            # insertion into the sorted k smallest so far
-            if m < k:
-                pos = m
-                m += 1
-            elif d < best[k - 1]:
-                pos = k - 1
-            else:
-                continue
-            while pos > 0 and best[pos - 1] > d:
-                best[pos] = best[pos - 1]
-                pos -= 1
-            best[pos] = d
+            m = insert_smallest(best, m, k, d)
         acc = 0.0
         for t in range(m):
             acc += best[t]

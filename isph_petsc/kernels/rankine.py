@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from .mls import ORDER_NONE, mls_point, mls_weights, prepare_candidates
+from .neighbors import insert_smallest
 from .sph import kernel_value
 
 NONE = 0
@@ -265,17 +266,7 @@ def classify_and_radius(x, kind, free_surface, nbr_ptr, nbr_idx, h, r_factor, r_
             d = math.sqrt(d2)
             if kind[j] == 1 and d < dwall:
                 dwall = d
-            if m < 6:
-                pos = m
-                m += 1
-            elif d < best[5]:
-                pos = 5
-            else:
-                continue
-            while pos > 0 and best[pos - 1] > d:
-                best[pos] = best[pos - 1]
-                pos -= 1
-            best[pos] = d
+            m = insert_smallest(best, m, 6, d)
         if k == 1:
             row_type[i] = DIRICHLET if nfl == 0 else (INTERP if nfl < min_fluid_neumann else NEUMANN)
             continue
