@@ -65,7 +65,8 @@ def neighbours(ps, numerics, dx):
 
 
 def classify_rows(ps, nbr, h):
-    """Row kind of each particle: dummies none, free-surface fluid Dirichlet, other fluid inner;
+    """Reference (numpy) definition of the row kinds that ``rankine.classify_and_radius`` computes
+    in one numba pass (tests compare the two). Row kind of each particle: dummies none, free-surface fluid Dirichlet, other fluid inner;
     wall particles Neumann, or Dirichlet when dry (no fluid within 2h), or an interpolation row
     when fewer than MIN_FLUID_NEIGHBOURS_NEUMANN fluid particles are near."""
     indptr, idx = nbr
@@ -83,7 +84,8 @@ def classify_rows(ps, nbr, h):
 
 
 def rankine_radius(ps, nbr, numerics, dx):
-    """R_i = r_factor * mean distance to the 6 nearest neighbours, clamped to
+    """Reference (numpy) definition of the Rankine radii of ``rankine.classify_and_radius``:
+    R_i = r_factor * mean distance to the 6 nearest neighbours, clamped to
     [R_FLOOR dx, r_factor R_CAP dx] and to the distance to the nearest wall particle."""
     indptr, idx = nbr
     dbar = np.zeros(len(ps))

@@ -37,7 +37,7 @@ def test_quadratic_mls_reproduces_quadratics(jitter, kernel):
         used = mls_weights(p[0], p[1], cand, len(cand), x, vol, h, kernel, ORDER_QUADRATIC, F, M, a, q)
         assert used == ORDER_QUADRATIC
         val = F @ quad(x)
-        assert val == pytest.approx(quad(p[None])[0], abs=1e-12 * 10)   # values O(1): round-off
+        assert val == pytest.approx(quad(p[None])[0], abs=1e-11)   # O(1) values: round-off of a 6x6 solve
 
 
 @pytest.mark.parametrize("jitter", [0.0, 0.2])
