@@ -10,7 +10,6 @@ import numpy as np
 from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_count, rectangular_tank
 from isph_petsc.particles import FLUID
-from isph_petsc.pressure_system import Numerics
 from isph_petsc.scene import Scene
 
 NAME = "still_water"

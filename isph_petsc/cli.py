@@ -5,7 +5,6 @@ Application flags have two dashes; single-dash options (``-ksp_type bcgs``) go t
 database untouched, so any PETSc option works as in any PETSc program. Exit codes: 0 success,
 2 bad input (one message naming the value and the fix), 3 a pressure solve that did not converge.
 """
-import json
 import os
 import sys
 
@@ -13,7 +12,6 @@ from .config import COMMON_PARAMS, ConfigError, flags_with_values, parse_params
 from .petsc_setup import split_petsc_args
 
 RUN_FLAGS = {"--output", "--summary"}
-BOOL_FLAGS = {"--quiet", "--help", "-h"}
 USAGE = ("usage: isph-petsc run CASE [--PARAM VALUE ...] [--output FILE.h5] [--summary FILE.json] "
          "[--quiet] [PETSc options]\n       isph-petsc cases\n       isph-petsc plot FILE.h5 "
          "[--out DIR]")

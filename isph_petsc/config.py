@@ -2,8 +2,8 @@
 validated at the door with one clear message naming the value and the fix (ConfigError, exit 2).
 """
 import math
-from dataclasses import dataclass, field
-from typing import Any, Callable, Optional, Sequence
+from dataclasses import dataclass
+from typing import Any, Optional, Sequence
 
 
 class ConfigError(ValueError):

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 
-from .kernels.neighbors import neighbor_csr
 from .particles import FLUID, ParticleSet
 from .pressure_system import assemble_pressure_system, neighbours, pressure_of_particles
 

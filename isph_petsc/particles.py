@@ -6,7 +6,7 @@ Distribution-ready from the start: every particle has a global id ``gid`` that n
 the first ``n_owned`` particles are owned by this rank and the rest are ghosts (halo copies).
 A serial run owns everything.
 """
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 

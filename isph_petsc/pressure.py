@@ -8,8 +8,6 @@ GMRES + ILU(0), rtol 1e-6, atol 1e-15, max_it 10000. On more than one rank ``-pc
 import time
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
 from .petsc_setup import init_petsc, user_options
 
 DEFAULTS = {"ksp_type": "gmres", "pc_type": "ilu", "rtol": 1e-6, "atol": 1e-15, "max_it": 10000}

@@ -7,9 +7,8 @@ import time
 import numpy as np
 
 from . import __version__
-from .config import COMMON_PARAMS, ConfigError
+from .config import ConfigError
 from .output import RunWriter
-from .particles import DUMMY, FLUID, WALL
 from .petsc_setup import unused_options, user_options
 from .pressure_system import Numerics
 from .stepper import PressureStep, StageTimer
@@ -64,7 +63,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
     """Runs ``case`` with ``params``; writes HDF5 to ``output`` and the summary JSON; returns
     the summary dict. Raises ConfigError for bad input and PressureSolveError if a solve fails
     (the partial output is then kept as FILE.partial with status 'failed')."""
-    from .pressure import PressureSolver, PressureSolveError
+    from .pressure import PressureSolver
     from petsc4py import PETSc
     comm = comm or PETSc.COMM_WORLD
     if comm.getSize() > 1:

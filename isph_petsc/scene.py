@@ -2,8 +2,6 @@
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional
 
-import numpy as np
-
 from .particles import ParticleSet
 from .pressure_system import Numerics
 

@@ -1,8 +1,8 @@
 """A step is a list of named stages, built from what the scene needs.
 
 Today's stage list is the pressure solve of a configuration (the hydrostatic initialisation of
-every case, and the still-water test itself): neighbours -> pressure_rows -> petsc_solve ->
-probes. The projection stages (predict, density, free surface, correct, move walls) join this
+every case, and the still-water test itself): neighbours -> pressure_rows -> petsc_assembly ->
+ksp_solve (then probes and output, timed by the runner). The projection stages (predict, density, free surface, correct, move walls) join this
 list when the time stepper lands; each stage is timed by name in ``timings``.
 """
 import time
@@ -33,8 +33,6 @@ class PressureStep:
     every particle and walls are at rest: the Neumann data become n.grad p = rho0 n.g, the
     divergence source vanishes and the density term is not used (gamma = 0), whatever dt is.
     """
-
-    stage_names = ("neighbours", "pressure_rows", "petsc_solve", "probes")
 
     def __init__(self, scene, solver, timer):
         self.scene = scene

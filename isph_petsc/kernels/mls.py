@@ -161,32 +161,6 @@ def mls_weights(px, py, cand, nc, x, vol, h, kernel, order, F, M, a, q):
     return ORDER_SHEPARD
 
 
-@njit(cache=True)
-def interpolate(points, x, values, vol, indptr, indices, h, kernel, order):
-    """MLS-interpolated values at arbitrary points, given for each point a CSR candidate list of
-    node indices (e.g. from a neighbour search of points against nodes). Returns (out, order_used)."""
-    npts = points.shape[0]
-    out = np.zeros(npts)
-    used = np.empty(npts, np.int8)
-    maxc = 0
-    for i in range(npts):
-        maxc = max(maxc, indptr[i + 1] - indptr[i])
-    F = np.empty(maxc)
-    M = np.empty((6, 6))
-    a = np.empty(6)
-    q = np.empty(6)
-    for i in range(npts):
-        cand = indices[indptr[i]:indptr[i + 1]]
-        nc = cand.shape[0]
-        used[i] = mls_weights(points[i, 0], points[i, 1], cand, nc, x, vol, h, kernel, order,
-                              F, M, a, q)
-        t = 0.0
-        for s in range(nc):
-            t += F[s] * values[cand[s]]
-        out[i] = t
-    return out, used
-
-
 # --- Fast path for many evaluation points near one centre (the Rankine circle of a row) -------
 # The quadratic space is translation invariant, so the MLS fit at any point x can use a basis
 # centred at the row's particle x_c: F_j(x) = w_j(x) q_j^T M(x)^{-1} q(x - x_c), with

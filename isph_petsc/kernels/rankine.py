@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .mls import ORDER_NONE, mls_point, mls_weights, prepare_candidates
+from .mls import mls_point, mls_weights, prepare_candidates
 from .neighbors import insert_smallest
 from .sph import kernel_value
 

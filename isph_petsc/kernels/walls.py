@@ -6,7 +6,6 @@ p_d = p_w + offset_d . G_w, where G_w is the wall's pressure gradient known from
 data: G_w = n B for a plain wall; at a corner with face normals n_a != n_b,
 G_w = [n_a; n_b]^{-1} [B_a; B_b] (isph_r_method.md 3). Both are exact for linear pressure.
 """
-import numpy as np
 from numba import njit
 
 
