@@ -25,14 +25,14 @@ def one(ny, numerics, solver):
     from isph_petsc.cases import still_water
     from isph_petsc.config import COMMON_PARAMS
     from isph_petsc.runner import build_scene
-    from isph_petsc.stepper import PressureStep, StageTimer
+    from isph_petsc.stepper import StageTimer, Stepper
     params = {p.name: p.default for p in COMMON_PARAMS + still_water.PARAMS}
     params["ny"] = ny
     scene = build_scene(still_water, params)
     timer = StageTimer()
-    step = PressureStep(scene, solver, timer)
+    step = Stepper(scene, solver, timer)
     t0 = time.perf_counter()
-    stats = step.hydrostatic_solve()
+    stats = step.initial_solve()
     total = time.perf_counter() - t0
     d = timer.as_dict()
     d["total"] = total

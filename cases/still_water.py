@@ -53,7 +53,7 @@ def build(prm, numerics):
         d = (ps.x[f, 0] - 0.5 * L) ** 2 + (ps.x[f, 1] - dx) ** 2
         return f[np.argmin(d)]
 
-    def metrics(ps):
+    def metrics(ps, history=None):
         f = ps.kind == FLUID
         i = probe_index(ps)
         err = np.abs(ps.p[f] - p_exact(ps.x[f]))
@@ -64,6 +64,7 @@ def build(prm, numerics):
                 "p_error_rms_rel": float(np.sqrt(np.mean(err ** 2)) / (rho0 * g * h))}
 
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=0.0,
-                 t_end=prm["t_end"], metrics=metrics,
-                 probes={"p_probe": lambda ps: float(ps.p[probe_index(ps)])},
+                 t_end=prm["t_end"] or 0.0, metrics=metrics, free_surface="fixed",
+                 time_scale=float(np.sqrt(h / g)),
+                 probes={"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])},
                  info={"depth": h, "length": L, "analytic": "p = rho0 g (depth - y)"})

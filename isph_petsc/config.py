@@ -21,6 +21,7 @@ class Param:
     maximum: Optional[float] = None
     min_inclusive: bool = False
     unit: str = ""
+    repeat: bool = False           # may be given several times; the value is a tuple
 
     @property
     def flag(self):
@@ -59,19 +60,38 @@ class Param:
 # Parameters every case takes (the discretisation of the pressure equation and the run length).
 COMMON_PARAMS = (
     Param("dx", float, None, "particle spacing [m] (default: the case's)", minimum=0.0, unit=" m"),
-    Param("t_end", float, 0.0, "simulated time [s]; 0 = the initial pressure solve only",
-          minimum=0.0, min_inclusive=True, unit=" s"),
+    Param("t_end", float, None, "simulated time [s] (default: the case's); 0 = the initial "
+          "pressure solve only", minimum=0.0, min_inclusive=True, unit=" s"),
     Param("kernel", str, "cubic", "SPH kernel", choices=("cubic", "wendland")),
     Param("h_factor", float, 1.3, "smoothing length h/dx", minimum=0.9, maximum=2.0,
           min_inclusive=True),
     Param("r_factor", float, 0.5, "Rankine radius R_i / mean 6-neighbour distance",
           minimum=0.2, maximum=1.0, min_inclusive=True),
-    Param("n_theta", int, 8, "quadrature points on the Rankine circle", minimum=4,
+    Param("n_theta", int, None, "quadrature points on the Rankine circle (default: the "
+          "case's)", minimum=4,
           min_inclusive=True, maximum=64),
     Param("mls", str, "quadratic", "interpolation F_j", choices=("quadratic", "linear", "shepard", "kernel")),
     Param("gamma", float, 0.01, "weight of the density term in the mixed source (seed Eq. 12)",
           minimum=0.0, maximum=0.3, min_inclusive=True),
     Param("equilibrate", bool, True, "row equilibration before the KSP"),
+    Param("centre", str, None, "centre term of the Rankine rows: the MLS-interpolated value or "
+          "the nodal p_i (default: the case's)", choices=("mls", "nodal")),
+    Param("courant", float, None, "adaptive dt <= courant dx/|u|max (default: the case's)",
+          minimum=0.0, maximum=2.0),
+    Param("dt", float, None, "fixed time step [s] instead of the adaptive one", minimum=0.0,
+          unit=" s"),
+    Param("nu", float, None, "kinematic viscosity [m^2/s] (default: the case's); 0 drops the "
+          "viscosity stage", minimum=0.0, min_inclusive=True),
+    Param("shifting", float, None, "particle shifting coefficient A (Lind et al. 2012; 0 = off, "
+          "the default; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
+    Param("gradient", str, None, "pressure-gradient form of the correction step (default: "
+          "the case's)", choices=("corrected", "mls")),
+    Param("clamp_negative_pressure", bool, None, "use max(p, 0) in the pressure gradient "
+          "(default: the case's)"),
+    Param("free_surface", str, None, "free-surface detector (default: the case's)",
+          choices=("mixed", "density", "fixed")),
+    Param("snapshot_every", float, None, "simulated time between particle snapshots [s] "
+          "(default t_end/40)", minimum=0.0, unit=" s"),
 )
 
 
@@ -94,7 +114,10 @@ def parse_params(params, args, case_name):
                 raise ConfigError(f"{key} needs a value")
             val = args[i + 1]
             i += 1
-        out[p.name] = p.convert(val)
+        if p.repeat:
+            out[p.name] = tuple(out[p.name]) + (p.convert(val),)
+        else:
+            out[p.name] = p.convert(val)
         i += 1
     return out
 

@@ -45,12 +45,19 @@ def fluid_block(x0, y0, nx, ny, dx, rho0, jitter=0.0, rng=None, keep_top_row_hei
     return ps, top
 
 
-def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0):
+def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0, exact=True):
     """Open-topped rectangular tank, inner corner at (0, 0): bottom wall row y = 0 for x in
     [0, length], side rows x = 0 and x = length for y in (0, height], n_dummy dummy layers
-    outside. Returns a ParticleSet of WALL then DUMMY particles."""
-    nxw = lattice_count(length, dx, "tank length")
-    nyw = lattice_count(height, dx, "tank height")
+    outside. With exact=False the length and height need not be whole multiples of dx: the wall
+    rows take the nearest whole number of spacings (each within half a spacing of dx; e.g. the
+    seed's tank of 5.366 h). Returns a ParticleSet of WALL then DUMMY particles."""
+    if exact:
+        nxw = lattice_count(length, dx, "tank length")
+        nyw = lattice_count(height, dx, "tank height")
+    else:
+        nxw = max(1, int(round(length / dx)))
+        nyw = max(1, int(round(height / dx)))
+    sx, sy = length / nxw, height / nyw
     walls = []       # (x, y, nx, ny, face_a, face_b)
     left, right, down = (-1.0, 0.0), (1.0, 0.0), (0.0, -1.0)
     s = 1.0 / math.sqrt(2.0)
@@ -60,10 +67,10 @@ def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0):
         elif i == nxw:
             walls.append((length, 0.0, (s, -s), right, down))
         else:
-            walls.append((i * dx, 0.0, down, down, down))
+            walls.append((i * sx, 0.0, down, down, down))
     for j in range(1, nyw + 1):
-        walls.append((0.0, j * dx, left, left, left))
-        walls.append((length, j * dx, right, right, right))
+        walls.append((0.0, j * sy, left, left, left))
+        walls.append((length, j * sy, right, right, right))
     nw = len(walls)
     xw = np.array([[w[0], w[1]] for w in walls])
     normal = np.array([w[2] for w in walls])

@@ -8,15 +8,21 @@ Layout:
   /particles/<field>     hard links to the latest snapshot's datasets
   /solver/<stat>         one entry per pressure solve: step, time, iterations, reason, ...
   /probes/time, /probes/<name>   one entry per pressure solve
-The file is written as FILE.partial and flushed after every step, so a killed run leaves a
-readable file that is not mistaken for a result; it is renamed to FILE when the run completes.
+  /steps/<field>         one entry per time step: step, time, dt, u_max, n_free_surface,
+                         density_error_rms/max, wall_guard_moves, uncorrected_gradients, ...
+The file is written as FILE.partial; per-step rows are queued and written with a flush at least
+every FLUSH_EVERY_S of wall time and at every snapshot, so a killed run leaves a readable file
+(all but the last second of history) that is not mistaken for a result; it is renamed to FILE
+when the run completes.
 """
 import json
 import os
+import time as time_mod
 
 import h5py
 import numpy as np
 
+FLUSH_EVERY_S = 1.0
 SNAPSHOT_FIELDS = {"position": "x", "velocity": "u", "pressure": "p", "density": "rho",
                    "kind": "kind", "free_surface": "free_surface", "gid": "gid"}
 SOLVER_FIELDS = ("step", "time", "iterations", "reason", "residual_norm", "true_residual_norm",
@@ -45,13 +51,10 @@ class RunWriter:
         for k in ("time",) + tuple(probe_names):
             p.create_dataset(k, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
         self.f.create_group("snapshots")
+        self.f.create_group("steps")
         self.snapshots = []
-
-    @staticmethod
-    def _append(ds, value):
-        n = ds.shape[0]
-        ds.resize((n + 1,))
-        ds[n] = value
+        self._pending = {}
+        self._last_flush = time_mod.perf_counter()
 
     def write_snapshot(self, step, time, ps, extra=None):
         name = f"{step:06d}"
@@ -75,23 +78,49 @@ class RunWriter:
         self.f["meta"].attrs["time"] = time
         self.f["meta"].attrs["step"] = step
 
+    def _queue(self, group, values, int_keys=()):
+        q = self._pending.setdefault(group, {})
+        for k, v in values.items():
+            q.setdefault(k, []).append(v)
+            if k not in self.f[group]:
+                dt = np.int64 if (k in int_keys or isinstance(v, (int, np.integer))) else np.float64
+                self.f[group].create_dataset(k, shape=(0,), maxshape=(None,), dtype=dt,
+                                             chunks=(256,))
+
+    def _write_pending(self):
+        for group, q in self._pending.items():
+            g = self.f[group]
+            for k, vals in q.items():
+                ds = g[k]
+                n = ds.shape[0]
+                ds.resize((n + len(vals),))
+                ds[n:] = vals
+        self._pending = {}
+
     def append_solve(self, step, time, stats):
-        g = self.f["solver"]
         d = stats.as_dict()
         d.update(step=step, time=time)
-        for k in SOLVER_FIELDS:
-            self._append(g[k], d[k])
+        self._queue("solver", {k: d[k] for k in SOLVER_FIELDS},
+                    ("step", "iterations", "reason", "n_rows", "nnz"))
 
     def append_probes(self, time, values):
-        g = self.f["probes"]
-        self._append(g["time"], time)
-        for k, v in values.items():
-            self._append(g[k], v)
+        self._queue("probes", {"time": time, **values})
 
-    def flush(self):
-        self.f.flush()
+    def append_step(self, values):
+        """One row of per-step statistics; datasets are created on first use."""
+        self._queue("steps", values)
+
+    def flush(self, force=True):
+        """Writes the queued rows and flushes the file: always when forced, else at most once
+        per FLUSH_EVERY_S of wall time (a killed run loses at most that much history)."""
+        now = time_mod.perf_counter()
+        if force or now - self._last_flush >= FLUSH_EVERY_S:
+            self._write_pending()
+            self.f.flush()
+            self._last_flush = now
 
     def close(self, status, extra_meta=None):
+        self._write_pending()
         m = self.f["meta"].attrs
         for k, v in (extra_meta or {}).items():
             m[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)

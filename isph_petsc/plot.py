@@ -71,7 +71,9 @@ def plot_file(path, out_dir=None):
         pr = f["probes"]
         tt = pr["time"][...]
         names = [k for k in pr if k != "time"]
-        if tt.size > 1 and names:
+        if case == "dam_break" and tt.size > 1:
+            files += _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt)
+        elif tt.size > 1 and names:
             fig, ax = plt.subplots(figsize=(7, 3.5))
             for k in names:
                 ax.plot(tt, pr[k][...], label=k)
@@ -82,4 +84,93 @@ def plot_file(path, out_dir=None):
             fig.savefig(fn, dpi=130)
             plt.close(fig)
             files.append(fn)
+    return files
+
+
+def _snapshot_panels(f, rho0, g, depth, out_dir, stem, plt, title, n_panels=6):
+    """Particles coloured by pressure at up to n_panels snapshot times."""
+    snaps = sorted(f["snapshots"], key=lambda k: f["snapshots"][k].attrs["time"])
+    if len(snaps) < 2:
+        return []
+    pick = [snaps[int(round(i))] for i in np.linspace(0, len(snaps) - 1, min(n_panels, len(snaps)))]
+    ncol = 2 if len(pick) > 3 else 1
+    nrow = int(np.ceil(len(pick) / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.5 * ncol, 2.6 * nrow), squeeze=False)
+    tscale = float(f["meta"].attrs.get("time_scale", 1.0))
+    for ax, name in zip(axes.ravel(), pick):
+        S = f["snapshots"][name]
+        x, p, kind = S["position"][...], S["pressure"][...], S["kind"][...]
+        fl = kind == 0
+        sc = ax.scatter(x[fl, 0], x[fl, 1], c=p[fl] / (rho0 * g * depth), s=1.5, cmap="jet",
+                        vmin=0.0, vmax=1.0, linewidths=0)
+        ax.scatter(x[kind == 1, 0], x[kind == 1, 1], s=0.8, c="k")
+        t = float(S.attrs["time"])
+        ax.set_title(f"t = {t:.3f} s  (t sqrt(g/h) = {t / tscale:.2f})", fontsize=9)
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[len(pick):]:
+        ax.axis("off")
+    fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.8, label="p / (rho g h)")
+    fig.suptitle(title)
+    fn = os.path.join(out_dir, f"{stem}_snapshots.png")
+    fig.savefig(fn, dpi=130)
+    plt.close(fig)
+    return [fn]
+
+
+def _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt):
+    from . import refdata
+    files = []
+    h, l = float(info["h"]), float(info["l"])
+    pr = f["probes"]
+    t = pr["time"][...]
+    ts = t / np.sqrt(h / g)
+    preset = info.get("preset")
+    # wall pressure against the record
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for k in pr:
+        if k in ("time", "front", "column_height", "volume"):
+            continue
+        ax.plot(ts, pr[k][...] / (rho0 * g * h), lw=1, label=f"ISPH_R {k}")
+    d = refdata.load(refdata.BUCHNER)
+    if d is not None and preset == "b":
+        ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=3, mfc="none", label="Buchner (2002) record")
+    ax.set_xlabel("t sqrt(g/h)")
+    ax.set_ylabel("p / (rho g h)")
+    ax.set_xlim(0, max(ts.max(), 1e-9))
+    ax.axvspan(3.5, 5.5, color="0.92", zorder=-1, label="plateau window")
+    ax.legend(fontsize=8)
+    ax.set_title(f"dam break ({preset}): wall pressure, {info.get('resolution', '')}")
+    fig.tight_layout()
+    fn = os.path.join(out_dir, f"{stem}_pressure_probe.png")
+    fig.savefig(fn, dpi=130)
+    plt.close(fig)
+    files.append(fn)
+    # surge front and residual column (Martin & Moyce scaling)
+    T = t * np.sqrt(2 * g / l)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    ax[0].plot(T, pr["front"][...] / l, "b-", lw=1.2, label="ISPH_R front")
+    d = refdata.load(refdata.MARTIN_MOYCE)
+    if d is not None and preset == "a":
+        shift = float(info.get("front_shift_T", 0.0))
+        ax[0].plot(T + shift, pr["front"][...] / l, "c--", lw=1,
+                   label=f"ISPH_R shifted by {shift:g} in T")
+        ax[0].plot(d[1][:, 0], d[1][:, 1], "ko", ms=4, mfc="none", label="Martin & Moyce (1952)")
+        ax[0].set_xlim(0, max(T.max() + shift, 3.5))
+        ax[0].set_ylim(0, 1.3 * float(np.nanmax(pr["front"][...] / l)))
+    ax[0].set_xlabel("T = t sqrt(2g/l)")
+    ax[0].set_ylabel("Z = x / l")
+    ax[1].plot(T, pr["column_height"][...] / l, "b-", lw=1.2, label="ISPH_R residual column")
+    ax[1].set_xlabel("T = t sqrt(2g/l)")
+    ax[1].set_ylabel("H / l")
+    for a in ax:
+        a.legend(fontsize=8)
+        a.grid(alpha=0.3)
+    fig.suptitle(f"dam break ({preset}): surge front and column height")
+    fig.tight_layout()
+    fn = os.path.join(out_dir, f"{stem}_front.png")
+    fig.savefig(fn, dpi=130)
+    plt.close(fig)
+    files.append(fn)
+    files += _snapshot_panels(f, rho0, g, h, out_dir, stem, plt, f"dam break ({preset}): pressure")
     return files

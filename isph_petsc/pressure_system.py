@@ -30,6 +30,7 @@ class Numerics:
     n_theta: int = 8             # quadrature points on the Rankine circle
     mls: str = "quadratic"       # quadratic | linear | shepard | kernel
     equilibrate: bool = True     # row scaling before the KSP
+    centre: str = "mls"          # centre term of inner rows: mls (interpolated) | nodal (p_i)
 
     def h(self, dx):
         return self.h_factor * dx
@@ -140,7 +141,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
         indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
             ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dval, pD, R, ps.normal,
             wall_rhs, ustar, rho_star, nbr[0], nbr[1], h, kern, order, numerics.n_theta, gamma,
-            rho0, dt, dx, numerics.equilibrate)
+            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal")
         singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
         if not singular.any():
             break
@@ -153,7 +154,8 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
             pinned += 1
     mls_counts = {"quadratic": int(counts[2 + 9]), "linear": int(counts[ORDER_LINEAR + 9]),
                   "shepard": int(counts[ORDER_SHEPARD + 9]), "kernel": int(counts[ORDER_KERNEL + 9]),
-                  "no_nodes": int(counts[ORDER_NONE + 9]), "neumann_to_interp": int(counts[19])}
+                  "no_nodes": int(counts[ORDER_NONE + 9]), "neumann_to_interp": int(counts[19]),
+                  "inner_to_interp": int(counts[18])}
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
                           row_type=row_type, row_of=row_of, R=R, mls_counts=mls_counts,
                           dummy_value=dval,

@@ -15,9 +15,19 @@ class Scene:
     gravity: tuple = (0.0, -9.81)              # [m/s^2]
     nu: float = 0.0                            # kinematic viscosity [m^2/s]
     gamma: float = 0.01                        # density-term weight in the mixed source
-    t_end: float = 0.0
-    # probes: name -> f(particles) -> float, sampled after every pressure solve (/probes/<name>)
+    t_end: float = 0.0                         # simulated time [s]
+    free_surface: str = "mixed"                # detector (free_surface.STRATEGIES)
+    fixed_dt: Optional[float] = None           # constant time step [s]; None = adaptive
+    courant: float = 0.5                       # dt <= courant dx / |u|max when adaptive
+    gradient: str = "corrected"                # pressure gradient: corrected | mls
+    clamp_negative_pressure: bool = False      # p < 0 -> 0 in the correction step
+    shifting: float = 0.0                      # Lind et al. coefficient A; 0 = no shifting
+    wall_motion: Optional[Callable] = None     # t -> wall velocity; None = fixed walls
+    snapshot_every: Optional[float] = None     # simulated time between snapshots [s]
+    time_scale: float = 1.0                    # sqrt(L/g) of the case, for dimensionless output
+    domain: Optional[tuple] = None             # (xmin, xmax, ymin, ymax): fluid leaving is removed
+    # probes: name -> f(ProbeContext) -> float, sampled after every pressure solve (/probes/<name>)
     probes: Dict[str, Callable] = field(default_factory=dict)
-    # metrics: f(particles) -> {name: value}, the case's own checks, written to the summary
+    # metrics: f(particles, probe history) -> {name: value}, the case's checks, in the summary
     metrics: Optional[Callable] = None
     info: dict = field(default_factory=dict)   # extra case facts for /meta and the summary

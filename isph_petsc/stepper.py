@@ -1,17 +1,35 @@
-"""A step is a list of named stages, built from what the scene needs.
+"""The projection step (isph_r_method.md 1, 5) as a list of named stages built from the scene.
 
-Today's stage list is the pressure solve of a configuration (the hydrostatic initialisation of
-every case, and the still-water test itself): neighbours -> pressure_rows -> petsc_assembly ->
-ksp_solve (then probes and output, timed by the runner). The projection stages (predict, density, free surface, correct, move walls) join this
-list when the time stepper lands; each stage is timed by name in ``timings``.
+One step from (r^n, u^n) with time step dt:
+  viscosity      nu lap u^n (Morris form) at r^n              only when nu > 0
+  predict        u* = u^n + dt (g + nu lap u^n), r* = r^n + dt u* (fluid); walls u* = U^n + dt g
+  neighbours     CSR lists at r* (radius R_i + 2h)
+  density        rho*_i = sum_j m_j W_ij at r*
+  free_surface   the scene's detector at r*                    only when the surface can change
+  pressure_rows  Rankine rows with the mixed source (gamma), Neumann walls, Dirichlet surface
+  petsc_assembly / ksp_solve   PETSc AIJ + KSP (warm-started from p^n)
+  correct        u^{n+1} = u* - (dt/rho0) grad p (kernel-gradient corrected, at r*),
+                 r^{n+1} = r^n + dt/2 (u^n + u^{n+1})
+  wall_guard     keeps fluid at least dx/2 off the wall line   only when the scene has walls
+  shift          Lind et al. shifting with free-surface correction   only when enabled
+  probes         the case's probes                             only when the case has some
+The viscous term uses the previous step's neighbour lists (built at r*_{n-1}, within a skin of
+R_i of r^n): one neighbour search per step instead of two. Every stage is timed by name.
 """
 import time
 from collections import OrderedDict
 
 import numpy as np
 
+from .free_surface import make_detector
+from .kernels.free_surface import near_surface
 from .kernels import rankine
-from .particles import FLUID
+from .kernels.gradients import (MIN_CORRECTION_DET, corrected_gradient, mls_gradient,
+                                summation_density, viscous_acceleration)
+from .kernels.probes import main_body
+from .kernels.shifting import shifting_displacement, velocity_change_of_shift, wall_guard
+from .kernels.sph import KERNEL_IDS
+from .particles import DUMMY, FLUID, WALL
 from .pressure_system import assemble_pressure_system, neighbours, pressure_of_particles
 
 
@@ -26,40 +44,221 @@ class StageTimer:
         return {k: round(v, 6) for k, v in self.totals.items()}
 
 
-class PressureStep:
-    """Solves the pressure of the scene's current configuration.
+class ProbeContext:
+    """What probes may use at the end of a step: particles, lists, h, kernel id, dx, and the
+    main body of the flow (computed once per step on first use)."""
 
-    For the initial (hydrostatic) solve the velocity is zero, so the prediction is u* = g dt for
-    every particle and walls are at rest: the Neumann data become n.grad p = rho0 n.g, the
-    divergence source vanishes and the density term is not used (gamma = 0), whatever dt is.
-    """
+    def __init__(self, ps, nbr, h, kernel, dx):
+        self.ps, self.nbr, self.h, self.kernel, self.dx = ps, nbr, h, kernel, dx
+        self._body = None
 
-    def __init__(self, scene, solver, timer):
+    @property
+    def body(self):
+        if self._body is None:
+            self._body = main_body(self.ps.x, self.ps.kind == FLUID, self.nbr[0], self.nbr[1],
+                                   1.5 * self.dx)
+        return self._body
+
+
+class Stepper:
+    """Advances the scene's particles; ``stages`` lists what one step does for this scene."""
+
+    def __init__(self, scene, solver, timer, free_surface=None):
         self.scene = scene
         self.solver = solver
         self.timer = timer
+        ps = scene.particles
+        self.h = scene.numerics.h(scene.dx)
+        self.kernel = KERNEL_IDS[scene.numerics.kernel]
+        self.detector = make_detector(free_surface or scene.free_surface)
+        self.g = np.asarray(scene.gravity, float)
+        self.fluid = ps.kind == FLUID
+        self.has_walls = bool(np.any(ps.kind == WALL))
+        self.nbr = None
+        self.rho_star = np.full(len(ps), scene.rho0)
         self.last_system = None
+        self.last_stats = None
+        self.step_info = {}
+        self.probe_values = {}
+        self.stages = self.stage_list()
 
-    def hydrostatic_solve(self):
-        s, ps = self.scene, self.scene.particles
-        t0 = time.perf_counter()
-        nbr = neighbours(ps, s.numerics, s.dx)
+    def stage_list(self):
+        s = self.scene
+        out = []
+        if s.nu > 0.0:
+            out.append("viscosity")
+        out.append("predict")
+        if s.wall_motion is not None:
+            out.append("move_walls")
+        out += ["neighbours", "density"]
+        if self.detector.changes:
+            out.append("free_surface")
+        out += ["pressure_rows", "petsc_assembly", "ksp_solve", "correct"]
+        if self.has_walls:
+            out.append("wall_guard")
+        if s.shifting > 0.0:
+            out.append("shift")
+        if s.probes:
+            out.append("probes")
+        return out
+
+    def _timed(self, name, t0):
         t1 = time.perf_counter()
-        self.timer.add("neighbours", t1 - t0)
-        dt = 1.0
-        ustar = np.tile(np.asarray(s.gravity, float) * dt, (len(ps), 1))
-        wall_vel = np.zeros((len(ps), 2))
-        system = assemble_pressure_system(ps, nbr, s.numerics, s.dx, s.rho0, ustar, wall_vel,
-                                          np.full(len(ps), s.rho0), dt, gamma=0.0)
-        t2 = time.perf_counter()
-        self.timer.add("pressure_rows", t2 - t1)
+        self.timer.add(name, t1 - t0)
+        return t1
+
+    # ------------------------------------------------------------------ pieces
+    def _density_and_surface(self, t, x_density=None):
+        s, ps = self.scene, self.scene.particles
+        summation_density(ps.x if x_density is None else x_density, ps.vol, s.rho0, self.nbr[0],
+                          self.nbr[1], self.h, self.kernel, self.rho_star)
+        t = self._timed("density", t)
+        if self.detector.changes:
+            ps.free_surface[:] = self.detector(ps, self.nbr, self.rho_star, s.rho0, self.h,
+                                               s.numerics.kernel)
+            t = self._timed("free_surface", t)
+        return t
+
+    def _solve(self, t, ustar, wall_vel, dt, gamma, where, rho_src=None):
+        s, ps = self.scene, self.scene.particles
+        system = assemble_pressure_system(ps, self.nbr, s.numerics, s.dx, s.rho0, ustar, wall_vel,
+                                          self.rho_star if rho_src is None else rho_src, dt,
+                                          gamma=gamma)
+        t = self._timed("pressure_rows", t)
+        x0 = ps.p[system.row_particle] if self.last_system is not None else None
         sol, stats = self.solver.solve(system.indptr, system.cols, system.vals, system.rhs,
-                                       system.row_start, system.n_global, where="at t = 0 ")
-        t3 = time.perf_counter()
+                                       system.row_start, system.n_global, x0=x0, where=where)
         self.timer.add("petsc_assembly", stats.setup_time_s)
-        self.timer.add("ksp_solve", t3 - t2 - stats.setup_time_s)
+        t = self._timed("ksp_solve", t + stats.setup_time_s)
         ps.p[:] = pressure_of_particles(ps, system, sol)
-        # fluid Dirichlet rows (the free surface, plus any particle pinned in a singular block)
-        ps.free_surface[:] = (system.row_type == rankine.DIRICHLET) & (ps.kind == FLUID)
+        # fluid Dirichlet rows: the free surface, plus any particle pinned in a singular block
+        ps.free_surface[:] = (system.row_type == rankine.DIRICHLET) & self.fluid
         self.last_system = system
-        return stats
+        self.last_stats = stats
+        return t
+
+    def sample_probes(self, t):
+        ctx = ProbeContext(self.scene.particles, self.nbr, self.h, self.kernel, self.scene.dx)
+        self.probe_values = {k: float(f(ctx)) for k, f in self.scene.probes.items()}
+        return self._timed("probes", t)
+
+    def drop_fluid_outside(self, box):
+        """Removes fluid particles outside box = (xmin, xmax, ymin, ymax), e.g. spray thrown
+        over a wall; returns how many (the volume probe shows the loss)."""
+        ps = self.scene.particles
+        x = ps.x
+        out = self.fluid & ((x[:, 0] < box[0]) | (x[:, 0] > box[1]) | (x[:, 1] < box[2]) |
+                            (x[:, 1] > box[3]))
+        n = int(np.count_nonzero(out))
+        if n:
+            keep = np.flatnonzero(~out)
+            self.scene.particles = ps = ps.take(keep)
+            self.fluid = ps.kind == FLUID
+            self.rho_star = self.rho_star[keep]
+            self.nbr = neighbours(ps, self.scene.numerics, self.scene.dx)
+            if self.last_system is not None:      # per-particle diagnostics follow the particles
+                self.last_system.row_type = self.last_system.row_type[keep]
+        return n
+
+    # ------------------------------------------------------------------ t = 0
+    def initial_solve(self):
+        """Pressure of the initial configuration at rest: u* = g dt, walls at rest, so the
+        Neumann data are n.grad p = rho0 n.g, the divergence source vanishes and the density
+        term is not used (gamma = 0): the hydrostatic field, whatever dt is."""
+        s, ps = self.scene, self.scene.particles
+        t = time.perf_counter()
+        self.nbr = neighbours(ps, s.numerics, s.dx)
+        t = self._timed("neighbours", t)
+        t = self._density_and_surface(t)
+        dt = 1.0
+        ustar = np.tile(self.g * dt, (len(ps), 1))
+        t = self._solve(t, ustar, np.zeros((len(ps), 2)), dt, 0.0, "at t = 0 ")
+        if s.probes:
+            self.sample_probes(t)
+        return self.last_stats
+
+    # ------------------------------------------------------------------ one step
+    def advance(self, dt, step, time_now):
+        """One projection step from t = time_now to time_now + dt (collective)."""
+        s, ps = self.scene, self.scene.particles
+        fl = self.fluid
+        t = time.perf_counter()
+        x_n = ps.x.copy()
+        u_n = ps.u.copy()
+        acc = np.zeros((len(ps), 2))
+        acc[:] = self.g
+        if s.nu > 0.0:
+            visc = np.zeros((len(ps), 2))
+            viscous_acceleration(ps.x, ps.vol, ps.u, fl, self.nbr[0], self.nbr[1], self.h,
+                                 self.kernel, s.nu, visc)
+            acc[fl] += visc[fl]
+            t = self._timed("viscosity", t)
+        ustar = ps.u + dt * acc           # fluid; walls: U^n + dt g (Neumann data, design 3)
+        d = ps.kind == DUMMY
+        ustar[d] = ustar[ps.parent[d]]
+        ps.x[fl] = x_n[fl] + dt * ustar[fl]
+        wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; fixed walls
+        t = self._timed("predict", t)
+        self.nbr = neighbours(ps, s.numerics, s.dx)
+        t = self._timed("neighbours", t)
+        # rho* at the predicted positions of all particles: walls and dummies advanced by
+        # dt u*_w like the fluid, the same u*_w = U^n + dt g that gives the Neumann data. With the
+        # walls left in place the fluid would look compressed against the bed by g dt^2 (2.9 %
+        # in the bottom row of still water at dx = 0.025 m), a bias the density term then acts on
+        xd = ps.x.copy()
+        nf = ~fl
+        xd[nf] += dt * ustar[nf]
+        t = self._density_and_surface(t, xd)
+        # the density term only where the kernel support is complete: next to the free surface
+        # rho* is biased low by the truncated kernel (not by compression), and that bias would
+        # drive a spurious flow (still water, Ny = 20, 1 s: max pressure error 1.5e-3 -> 5.2e-4
+        # rho g h and spurious speed 5.0e-4 -> 3.5e-5 m/s with this mask)
+        near = np.zeros(len(ps), bool)
+        near_surface(ps.x, ps.kind, ps.free_surface, self.nbr[0], self.nbr[1], 2.0 * self.h,
+                     near)
+        rho_src = np.where(near, s.rho0, self.rho_star)
+        t = self._solve(t, ustar, wall_vel, dt, s.gamma, f"at step {step}, t = {time_now + dt:.6g} s, ",
+                        rho_src)
+        grad = np.zeros((len(ps), 2))
+        nbad = np.zeros(1, np.int64)
+        pg = np.maximum(ps.p, 0.0) if s.clamp_negative_pressure else ps.p
+        if s.gradient == "mls":
+            fb = np.zeros(len(ps), bool)
+            mls_gradient(ps.x, ps.vol, pg, fl, self.nbr[0], self.nbr[1], self.h, self.kernel,
+                         grad, fb)
+            rows = fb
+        else:
+            rows = fl
+        if rows.any():
+            corrected_gradient(ps.x, ps.vol, pg, rows, self.nbr[0], self.nbr[1], self.h,
+                               self.kernel, grad, nbad)
+        ps.u[fl] = ustar[fl] - (dt / s.rho0) * grad[fl]
+        ps.x[fl] = x_n[fl] + 0.5 * dt * (u_n[fl] + ps.u[fl])
+        t = self._timed("correct", t)
+        info = {"uncorrected_gradients": int(nbad[0])}
+        if self.has_walls:
+            info["wall_guard_moves"] = int(wall_guard(ps.x, ps.u, ps.kind, ps.normal, wall_vel,
+                                                      self.nbr[0], self.nbr[1], 0.5 * s.dx))
+            t = self._timed("wall_guard", t)
+        if s.shifting > 0.0:
+            shift = np.zeros((len(ps), 2))
+            speed = np.sqrt((ps.u ** 2).sum(axis=1))
+            info["shift_capped"] = int(shifting_displacement(
+                ps.x, ps.vol, ps.kind, speed, ps.free_surface, self.nbr[0], self.nbr[1], self.h,
+                self.kernel, s.shifting, dt, s.dx, 0.2 * s.dx, shift))
+            # carry the velocity with the shift: u += (dr . grad) u
+            du = np.zeros((len(ps), 2))
+            velocity_change_of_shift(ps.x, ps.vol, ps.u, shift, fl, self.nbr[0], self.nbr[1],
+                                     self.h, self.kernel, MIN_CORRECTION_DET, du)
+            ps.u[fl] += du[fl]
+            ps.x[fl] += shift[fl]
+            t = self._timed("shift", t)
+        # compressibility measure: rho*/rho0 - 1 of fluid particles with a complete support
+        f = self.rho_star[fl] / s.rho0 - 1.0
+        inner = ~near[fl]
+        info["density_error_rms"] = float(np.sqrt(np.mean(f[inner] ** 2))) if inner.any() else 0.0
+        info["density_error_max"] = float(np.abs(f[inner]).max()) if inner.any() else 0.0
+        self.step_info = info
+        if s.probes:
+            self.sample_probes(t)
+        return self.last_stats

@@ -4,7 +4,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def _find(parent, a):
+def find_root(parent, a):
+    """Union-find root of a, with path halving."""
     while parent[a] != a:
         parent[a] = parent[parent[a]]
         a = parent[a]
@@ -24,17 +25,17 @@ def blocks_without_dirichlet(indptr, cols, col_offset, dlink):
         for s in range(indptr[r], indptr[r + 1]):
             c = cols[s] - col_offset
             if 0 <= c < n:
-                ra = _find(parent, r)
-                rb = _find(parent, c)
+                ra = find_root(parent, r)
+                rb = find_root(parent, c)
                 if ra != rb:
                     parent[ra] = rb
     has_d = np.zeros(n, np.bool_)
     for r in range(n):
         if dlink[r]:
-            has_d[_find(parent, r)] = True
+            has_d[find_root(parent, r)] = True
     out = np.empty(n, np.bool_)
     root = np.empty(n, np.int64)
     for r in range(n):
-        root[r] = _find(parent, r)
+        root[r] = find_root(parent, r)
         out[r] = not has_d[root[r]]
     return out, root

@@ -26,7 +26,7 @@ ORDER_NONE = -9  # no node in support
 MLS_ORDERS = {"quadratic": ORDER_QUADRATIC, "linear": ORDER_LINEAR, "shepard": ORDER_SHEPARD,
               "kernel": ORDER_KERNEL}
 MIN_NODES_QUAD = 8
-COND_MAX = 1e8
+COND_MAX = 1e3
 
 
 @njit(cache=True, inline="always")

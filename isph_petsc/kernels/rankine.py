@@ -10,7 +10,9 @@ Row kinds (``row_type`` per particle):
   NEUMANN    wall particle: weighted-least-squares normal derivative n.grad p = B_i (2.3, 3)
   DIRICHLET  identity row p_i = p_D (free surface: p_D = 0); its column is moved to the
              right-hand side of every other row, so the other rows do not couple through it
-  INTERP     wall particle with too few fluid neighbours: p_i - sum_{j != i} F_j(x_i) p_j = 0
+  INTERP     wall particle with too few fluid neighbours, or a fluid particle whose inner row is
+             unhealthy (MIN_DIAGONAL_RATIO_*): p_i - sum_{j != i} S_j(x_i) p_j = 0 with Shepard
+             weights S (a convex average of the neighbours)
 Row equilibration (isph_r_method.md 8): inner rows times -4 dx^2 / R_i^2 (a positive-diagonal
 approximation of -dx^2 lap p), Neumann rows times dx, so every row is O(1).
 Columns are global row ids (``row_of``), so the same kernel assembles the local rows of a
@@ -21,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .mls import mls_point, mls_weights, prepare_candidates
+from .mls import ORDER_SHEPARD, mls_point, mls_weights, prepare_candidates
 from .neighbors import insert_smallest
 from .sph import kernel_value
 
@@ -30,13 +32,20 @@ INNER = 1
 NEUMANN = 2
 DIRICHLET = 3
 INTERP = 4
+# An inner row whose diagonal -A_ii is below this fraction of sum_j |A_ij| comes from a sparse,
+# clumped or one-sided neighbourhood; it is replaced by an interpolation row, since such rows
+# let single-particle pressure spikes grow. Measured on still water: with the nodal centre the
+# ratio is 0.72 on a lattice and >= 0.61 at 30 % jitter; with the MLS centre 0.76 on a lattice
+# but down to 0.26 at 30 % jitter, hence the two thresholds.
+MIN_DIAGONAL_RATIO_NODAL = 0.4
+MIN_DIAGONAL_RATIO_MLS = 0.2
 ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: "dirichlet",
                   INTERP: "interp"}
 
 
 @njit(cache=True)
 def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M, a, Mp, rel, qc,
-               Qc, counts):
+               Qc, counts, nodal_centre):
     """Accumulates the unscaled inner row of i into acc[0:nc]; returns the velocity part of the
     source, R_i/(2N) sum_k sum_j F_j(x_ik) u*_j.e_k (without the rho0/dt factor)."""
     Ri = R[i]
@@ -56,10 +65,13 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
                 acc[s] += f * inv_n
                 j = cand[s]
                 src += f * (ustar[j, 0] * ex + ustar[j, 1] * ey)
-    used = mls_point(0.0, 0.0, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
-    counts[used + 9] += 1
-    for s in range(nc):
-        acc[s] -= F[s]
+    if nodal_centre:
+        acc[0] -= 1.0       # cand[0] is i itself
+    else:
+        used = mls_point(0.0, 0.0, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
+        counts[used + 9] += 1
+        for s in range(nc):
+            acc[s] -= F[s]
     return src * Ri * 0.5 * inv_n
 
 
@@ -112,7 +124,7 @@ def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
 @njit(cache=True)
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
-                  gamma, rho0, dt, dx, equilibrate):
+                  gamma, rho0, dt, dx, equilibrate, nodal_centre):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order.
 
@@ -120,7 +132,8 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     Dirichlet row or couples to one (its value moved to the right-hand side): a connected block
     with no such row is singular. counts[order + 9] is the number of MLS evaluations that used
     each order (ORDER_NONE = -9 at index 0); counts[19] the Neumann rows that fell back to
-    INTERP because their moment matrix was singular.
+    INTERP because their moment matrix was singular; counts[18] the inner rows that became
+    INTERP rows (diagonal ratio below MIN_DIAGONAL_RATIO_*).
     """
     n = x.shape[0]
     nrows = 0
@@ -184,21 +197,35 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
                 counts[19] += 1
                 for s in range(nc):
                     acc[s] = 0.0
+        if rt == INNER:
+            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M,
+                             a, Mp, rel, qc, Qc, counts, nodal_centre)
+            off = 0.0
+            for s in range(1, nc):
+                off += abs(acc[s])
+            if -acc[0] < (MIN_DIAGONAL_RATIO_NODAL if nodal_centre else MIN_DIAGONAL_RATIO_MLS) * off:
+                # an unhealthy row (sparse, clumped or one-sided neighbourhood): its pressure
+                # is interpolated from the neighbours instead (counted in counts[18])
+                rt = INTERP
+                counts[18] += 1
+                for s in range(nc):
+                    acc[s] = 0.0
+            else:
+                Ri = R[i]
+                b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
+                    + (1.0 - gamma) * rho0 / dt * src
+                if equilibrate:
+                    scale = -4.0 * dx * dx / (Ri * Ri)
         if rt == INTERP:
-            used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel, order,
-                               F, M, a, q)
+            # Shepard weights: positive and summing to one, so an interpolation row is a convex
+            # average and cannot create a pressure extremum (higher-order MLS weights change
+            # sign and let clusters of such rows amplify spikes)
+            used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel,
+                               ORDER_SHEPARD, F, M, a, q)
             counts[used + 9] += 1
             acc[0] = 1.0
             for s in range(1, nc):
                 acc[s] = -F[s - 1]
-        elif rt == INNER:
-            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M,
-                             a, Mp, rel, qc, Qc, counts)
-            Ri = R[i]
-            b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
-                + (1.0 - gamma) * rho0 / dt * src
-            if equilibrate:
-                scale = -4.0 * dx * dx / (Ri * Ri)
         # merge slots into columns: dummies fold into their parent, Dirichlet values go right
         start = cur
         for s in range(nc):

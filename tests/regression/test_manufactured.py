@@ -18,6 +18,18 @@ def test_second_order_convergence(petsc_solver, jitter):
     assert err[-1] < 2e-4      # design note's prototype: 1.3e-4 (lattice), 6.2e-5 (jitter) at 80
 
 
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_nodal_centre_is_second_order_too(petsc_solver, jitter):
+    # the nodal centre term (p_i instead of the MLS value at x_i; the dam break's choice) is
+    # exact for quadratics as well, so it also converges at second order, with a larger
+    # constant (measured 5.1e-4 against 2.1e-5 at n = 80 on the lattice)
+    ns = np.array([20, 40, 80])
+    err = np.array([manufactured.solve(n, Numerics(centre="nodal"), petsc_solver, jitter=jitter)[0]
+                    for n in ns])
+    order = np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0]
+    assert order >= 1.8, (err, order)
+
+
 def test_linear_mls_does_not_converge(petsc_solver):
     # the design note's key finding: linear-consistent interpolation stalls (O(1) Laplacian error)
     ns = np.array([20, 40, 80])

@@ -20,13 +20,19 @@ BAD = [
     (["run", "still_water", "--bogus", "3"], 2, "unknown parameter '--bogus'"),
     (["run", "still_water", "--ny"], 2, "--ny needs a value"),
     (["run", "still_water", "--kernel", "gauss"], 2, "must be one of cubic, wendland"),
-    (["run", "still_water", "--t-end", "1"], 2, "--t-end 1: time stepping is not available"),
+    (["run", "still_water", "--t-end", "-1"], 2, "--t-end -1.0: must be >= 0 s"),
     (["run", "still_water", "--gamma", "nan"], 2, "--gamma nan: must be a finite number"),
     (["run", "still_water", "--ny", "20", "-ksp_type", "foo"], 2, "Unable to find requested KSP type foo"),
     (["run", "still_water", "--ny", "20", "-pc_type", "nosuchpc"], 2, "Unable to find requested PC type nosuchpc"),
     (["run", "still_water", "--ny", "20", "-pc_type", "none", "-ksp_max_it", "2"], 3,
      "did not converge: DIVERGED_MAX_IT after 2 iterations"),
     (["frobnicate"], 2, "unknown command 'frobnicate'"),
+    (["run", "dam_break", "--probe", "p9=1"], 2, "expected NAME=X,Y"),
+    (["run", "dam_break", "--probe", "p1=3.2,0.1"], 2, "taken by a built-in probe"),
+    (["run", "dam_break", "--probe", "q=99,0.1"], 2, "is outside the tank"),
+    (["run", "dam_break", "--w", "1.0"], 2, "must be longer than the column"),
+    (["run", "dam_break", "--preset", "c"], 2, "--preset 'c': must be one of a, b"),
+    (["run", "dam_break", "--dx", "0.007"], 2, "not a whole number of particle spacings"),
 ]
 
 

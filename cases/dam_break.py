@@ -1,0 +1,183 @@
+"""Dam break: a water column l wide and h high at the left end of a tank w long (Zheng et al.
+2017, Sec. 6.1), released at t = 0 from hydrostatic rest.
+
+Presets (the seed's two cases; any of --l --h --w overrides the preset's value):
+  a  l/h = 0.5, w/h = 4.5: the surge front on the dry bed against Martin & Moyce (1952),
+     column a = l = 2.25 in, Z = front/l against T = t sqrt(2g/l)
+  b  l/h = 2, w/h = 5.366: pressure on the right wall at h1/h = 0.1833 against Buchner (2002)
+     / Zhou et al. (1999), H = h = 0.6 m, p/(rho g h) against t sqrt(g/h)
+Resolution: dx (default min(l, h)/40, the seed's 40x80); the seed's 60x120, 80x160 and
+100x200 are dx = min(l, h)/60, /80, /100. Probes: p1 (the seed's sensor, right wall at
+0.1833 h), front (/probes/front, from the left wall, spray excluded), column_height (residual
+column at the left wall), volume; ``--probe NAME=X,Y`` adds wall-pressure sensors.
+"""
+import dataclasses
+import math
+import re
+
+import numpy as np
+
+from isph_petsc import refdata
+from isph_petsc.config import ConfigError, Param
+from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_count, rectangular_tank
+from isph_petsc.probes import ColumnHeight, FluidVolume, SurgeFront, WallPressure
+from isph_petsc.scene import Scene
+
+NAME = "dam_break"
+DESCRIPTION = ("collapsing water column (seed Sec. 6.1): preset a surge front vs Martin & Moyce, "
+               "preset b right-wall pressure vs Buchner/Zhou")
+PRESETS = {
+    "a": {"l": 0.05715, "h": 0.1143, "w": 4.5 * 0.1143, "tank_height": 2.0 * 0.1143,
+          "t_star_end": 1.75},      # T = t sqrt(2g/l) = 3.5
+    "b": {"l": 1.2, "h": 0.6, "w": 5.366 * 0.6, "tank_height": 3.0 * 0.6, "t_star_end": 8.0},
+}
+PROBE_HEIGHT = 0.1833        # the seed's sensor: right wall, h1/h
+IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the record's +-0.16 noise
+FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
+SHIFTING = 2.0               # Lind et al. A: without shifting the toe clumps (rho* error 12 %)
+DT_STAR = 0.008              # the seed's fixed dt sqrt(g/h), the measured robust default
+PARAMS = (
+    Param("preset", str, "b", "the seed's case: a (front) or b (wall pressure)", choices=("a", "b")),
+    Param("l", float, None, "column width [m] (default: the preset's)", minimum=0.0, unit=" m"),
+    Param("h", float, None, "column height [m] (default: the preset's)", minimum=0.0, unit=" m"),
+    Param("w", float, None, "tank length [m] (default: the preset's)", minimum=0.0, unit=" m"),
+    Param("tank_height", float, None, "tank wall height [m] (default: 2h for a, 3h for b)",
+          minimum=0.0, unit=" m"),
+    Param("dt_star", float, None, "fixed time step dt sqrt(g/h) (default 0.008, the seed's); "
+          "--courant C switches to the adaptive step", minimum=0.0),
+    Param("probe", str, (), "extra wall-pressure probe NAME=X,Y [m] (repeatable)", repeat=True),
+    Param("rho0", float, 1000.0, "density [kg/m^3]", minimum=0.0),
+    Param("g", float, 9.81, "gravity [m/s^2]", minimum=0.0),
+)
+BUILTIN_PROBES = ("p1", "front", "column_height", "volume")
+
+
+def _parse_probe(text, w, top):
+    m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)=([^,]+),([^,]+)", text.strip())
+    if not m:
+        raise ConfigError(f"--probe {text!r}: expected NAME=X,Y with X, Y in metres, e.g. "
+                          "--probe p2=3.2196,0.3")
+    name = m.group(1)
+    if name in BUILTIN_PROBES or name == "time":
+        raise ConfigError(f"--probe {text!r}: the name {name!r} is taken by a built-in probe "
+                          f"({', '.join(BUILTIN_PROBES)}); choose another")
+    try:
+        x, y = float(m.group(2)), float(m.group(3))
+    except ValueError:
+        raise ConfigError(f"--probe {text!r}: X and Y must be numbers in metres") from None
+    if not (0.0 <= x <= w and 0.0 <= y <= top):
+        raise ConfigError(f"--probe {text!r}: ({x:g}, {y:g}) m is outside the tank "
+                          f"[0, {w:g}] x [0, {top:g}] m")
+    return name, x, y
+
+
+def build(prm, numerics):
+    if prm["centre"] is None:
+        # measured: with the MLS centre the line-pattern pressure mode of the stretched toe
+        # grows (blow-up at t sqrt(g/h) ~ 0.7 in preset b, 40x80); the nodal centre keeps the
+        # rows' diagonal (README, "Design findings")
+        numerics = dataclasses.replace(numerics, centre="nodal")
+    if prm["n_theta"] is None and numerics.centre == "nodal":
+        # measured (manufactured Poisson, n = 80): with the nodal centre 4 circle points give
+        # 5.3e-4 against 5.1e-4 with 8, at half the cost of the dominant stage
+        numerics = dataclasses.replace(numerics, n_theta=4)
+    pre = PRESETS[prm["preset"]]
+    l = prm["l"] if prm["l"] is not None else pre["l"]
+    h = prm["h"] if prm["h"] is not None else pre["h"]
+    w = prm["w"] if prm["w"] is not None else pre["w"]
+    top = prm["tank_height"] if prm["tank_height"] is not None else pre["tank_height"] / pre["h"] * h
+    dx = prm["dx"] if prm["dx"] is not None else min(l, h) / 40.0
+    rho0, g = prm["rho0"], prm["g"]
+    if w < l + 2 * dx:
+        raise ConfigError(f"--w {w:g} m: the tank must be longer than the column (--l {l:g} m) "
+                          f"by at least two spacings ({2 * dx:g} m)")
+    if top < h:
+        raise ConfigError(f"--tank-height {top:g} m is below the column height --h {h:g} m")
+    if min(l, h) / dx < 4:
+        raise ConfigError(f"--dx {dx:g} m leaves fewer than 4 particles across the column "
+                          f"({min(l, h):g} m); use --dx <= {min(l, h) / 4:g}")
+    if max(l, h) / dx > 2000:
+        raise ConfigError(f"--dx {dx:g} m gives more than 2000 particles along the column; "
+                          "use a larger --dx")
+    nx = lattice_count(l, dx, "--l (column width)")
+    ny = lattice_count(h, dx, "--h (column height)")
+    fluid, _ = fluid_block(dx, dx, nx, ny, dx, rho0)
+    tank = rectangular_tank(w, top, dx, n_dummy=3, rho0=rho0, exact=False)
+    ps = assemble_scene_particles([fluid, tank])
+    tscale = math.sqrt(h / g)
+    probes = {"p1": WallPressure(w, PROBE_HEIGHT * h), "front": SurgeFront(0.0),
+              "column_height": ColumnHeight(0.0, 0.0), "volume": FluidVolume()}
+    for spec in prm["probe"]:
+        name, x, y = _parse_probe(spec, w, top)
+        if name in probes:
+            raise ConfigError(f"--probe {spec!r}: the name {name!r} is given twice")
+        probes[name] = WallPressure(x, y)
+    t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
+    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None else DT_STAR) * tscale
+    info = {"preset": prm["preset"], "l": l, "h": h, "w": w, "tank_height": top,
+            "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": tscale, "nx": nx, "ny": ny,
+            "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": FRONT_SHIFT,
+            "impact_level": IMPACT_LEVEL}
+
+    def metrics(ps, hist):
+        return dam_break_metrics(hist, l, h, rho0, g, dx, prm["preset"])
+
+    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
+                 t_end=t_end, fixed_dt=fixed_dt, courant=0.5, time_scale=tscale,
+                 shifting=SHIFTING,
+                 snapshot_every=t_end / 40.0 if t_end > 0 else None,
+                 domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
+                 probes=probes, metrics=metrics, info=info)
+
+
+def impact_time(t, p, level=IMPACT_LEVEL):
+    """First time p reaches ``level`` (NaN if never)."""
+    k = np.flatnonzero(p >= level)
+    return float(t[k[0]]) if k.size else math.nan
+
+
+def front_comparison(T, Z, shift=FRONT_SHIFT, t_max=3.0):
+    """Relative deviation of the simulated front Z(T - shift) from Martin & Moyce at every
+    data point with T < t_max: {T_data: rel. error}, or None without the data."""
+    d = refdata.load(refdata.MARTIN_MOYCE)
+    if d is None or len(T) < 2:
+        return None
+    Td, Zd = d[1][:, 0], d[1][:, 1]
+    sel = (Td < t_max) & (Td - shift <= T[-1])
+    return {float(a): float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
+
+
+def dam_break_metrics(hist, l, h, rho0, g, dx, preset):
+    t = hist["time"]
+    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
+           if len(t) else 0.0}
+    if len(t) < 2:
+        return out
+    if preset == "a":
+        T = t * math.sqrt(2 * g / l)
+        Z = hist["front"] / l
+        cmp = front_comparison(T, Z)
+        out["front_Z_at_T"] = {f"{x:g}": float(np.interp(x, T, Z)) for x in (1.0, 2.0, 3.0) if x <= T[-1]}
+        out["column_H_at_T"] = {f"{x:g}": float(np.interp(x, T, hist["column_height"] / l))
+                                for x in (1.0, 2.0, 3.0) if x <= T[-1]}
+        if cmp:
+            out["front_shift_T"] = FRONT_SHIFT
+            out["front_error_rel"] = cmp
+            out["front_error_max_rel"] = float(max(abs(v) for v in cmp.values()))
+    ts = t / math.sqrt(h / g)
+    p = hist["p1"] / (rho0 * g * h)
+    out["p1_impact_t_star"] = impact_time(ts, p)
+    win = (ts >= 3.5) & (ts <= 5.5)
+    if win.any():
+        out["p1_plateau_mean"] = float(p[win].mean())
+    out["p1_max"] = float(p.max())
+    d = refdata.load(refdata.BUCHNER)
+    if preset == "b" and d is not None:
+        td, pd = d[1][:, 0], d[1][:, 1]
+        out["record_impact_t_star"] = impact_time(td, pd)
+        out["impact_time_diff"] = out["p1_impact_t_star"] - out["record_impact_t_star"]
+        dw = (td >= 3.5) & (td <= 5.5)
+        out["record_plateau_mean"] = float(pd[dw].mean())
+        if "p1_plateau_mean" in out:
+            out["plateau_diff_rel"] = out["p1_plateau_mean"] / out["record_plateau_mean"] - 1.0
+    return out

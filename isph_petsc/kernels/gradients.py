@@ -1,0 +1,175 @@
+"""SPH field operators of the projection step, over CSR neighbour lists (isph_r_method.md 5).
+
+All sums run over fluid, wall and dummy neighbours within the kernel support 2h (the CSR lists
+may be longer, e.g. the pressure stencil R + 2h; farther pairs get W = 0). Only particles with
+``rows[i]`` set are written. Nothing is allocated inside the per-particle loops.
+"""
+import math
+
+from numba import njit
+
+import numpy as np
+
+from .mls import (COND_MAX, MIN_NODES_QUAD, ORDER_LINEAR, ORDER_QUADRATIC, _basis,
+                  _cholesky_factor, _cholesky_solve)
+from .sph import kernel_dwdr, kernel_value
+
+# A kernel-gradient correction matrix with det(B) below this (B = I in a full support) is too
+# ill-conditioned to invert (an isolated splash particle): the uncorrected sum is used instead.
+MIN_CORRECTION_DET = 0.05
+
+
+@njit(cache=True)
+def summation_density(x, vol, rho0, nbr_ptr, nbr_idx, h, kernel, out):
+    """out[i] = sum_j m_j W_ij with m_j = rho0 vol_j, self included, for every particle."""
+    w0 = kernel_value(kernel, 0.0, h)
+    for i in range(x.shape[0]):
+        acc = vol[i] * w0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            r = math.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2)
+            acc += vol[j] * kernel_value(kernel, r, h)
+        out[i] = rho0 * acc
+
+
+@njit(cache=True, inline="always")
+def pair_gradient(x, vol, i, j, h, kernel):
+    """(V_j dW/dr / r, x_i - x_j, y_i - y_j) for the pair i, j: V_j grad_i W_ij is the first
+    factor times the separation (0 beyond the support or for coincident particles)."""
+    rx = x[i, 0] - x[j, 0]
+    ry = x[i, 1] - x[j, 1]
+    r = math.sqrt(rx * rx + ry * ry)
+    if r == 0.0:
+        return 0.0, rx, ry
+    return kernel_dwdr(kernel, r, h) * vol[j] / r, rx, ry
+
+
+@njit(cache=True, inline="always")
+def solve_correction(b00, b01, b11, sx, sy, min_det):
+    """B^{-1} s for the symmetric correction matrix B = [[b00, b01], [b01, b11]]; s itself
+    (uncorrected) when det(B) <= min_det. Returns (gx, gy, corrected)."""
+    det = b00 * b11 - b01 * b01
+    if det > min_det:
+        return (b11 * sx - b01 * sy) / det, (-b01 * sx + b00 * sy) / det, True
+    return sx, sy, False
+
+
+@njit(cache=True)
+def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_uncorrected):
+    """Kernel-gradient-corrected gradient (Bonet & Lok 1999; Khayyer et al. 2008),
+    grad f_i = B_i^{-1} sum_j V_j (f_j - f_i) grad_i W_ij with B_i = sum_j V_j (x_j - x_i) (x)
+    grad_i W_ij, exact for linear f also in truncated supports. Where det(B_i) is below
+    MIN_CORRECTION_DET the uncorrected sum is used; their number goes to n_uncorrected[0]."""
+    bad = 0
+    for i in range(x.shape[0]):
+        if not rows[i]:
+            continue
+        gx = 0.0
+        gy = 0.0
+        b00 = 0.0
+        b01 = 0.0
+        b11 = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            c, rx, ry = pair_gradient(x, vol, i, nbr_idx[s], h, kernel)
+            if c == 0.0:
+                continue
+            df = f[nbr_idx[s]] - f[i]
+            gx += df * c * rx
+            gy += df * c * ry
+            # grad W is radial, so B = -sum V c r r^T is symmetric
+            b00 -= c * rx * rx
+            b01 -= c * rx * ry
+            b11 -= c * ry * ry
+        gx, gy, ok = solve_correction(b00, b01, b11, gx, gy, MIN_CORRECTION_DET)
+        out[i, 0] = gx
+        out[i, 1] = gy
+        if not ok:
+            bad += 1
+    n_uncorrected[0] = bad
+
+
+@njit(cache=True)
+def viscous_acceleration(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, nu, out):
+    """Laminar viscous term (Morris et al. 1997): out_i = sum_j 2 nu V_j
+    (x_ij . grad_i W_ij) / (r_ij^2 + 0.01 h^2) (u_i - u_j); walls and dummies carry the wall
+    velocity in u (no slip)."""
+    eta2 = 0.01 * h * h
+    for i in range(x.shape[0]):
+        if not rows[i]:
+            continue
+        ax = 0.0
+        ay = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            r2 = rx * rx + ry * ry
+            r = math.sqrt(r2)
+            if r == 0.0:
+                continue
+            c = kernel_dwdr(kernel, r, h)
+            if c == 0.0:
+                continue
+            # x_ij . grad_i W = r dW/dr
+            k = 2.0 * nu * vol[j] * (r * c) / (r2 + eta2)
+            ax += k * (u[i, 0] - u[j, 0])
+            ay += k * (u[i, 1] - u[j, 1])
+        out[i, 0] = ax
+        out[i, 1] = ay
+
+
+
+@njit(cache=True)
+def mls_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, fallback):
+    """Gradient of the quadratic MLS fit of f at x_i over the particle and its neighbours within
+    2h (isph_r_method.md 5, the option consistent with the Rankine rows): a = M^{-1} sum_j w_j
+    q_j f_j with the h-scaled basis q = [1, X, Y, X^2, XY, Y^2] centred at x_i, grad f = (a_1,
+    a_2)/h. Like the rows' MLS it does not see modes the fit cannot represent, so pressure noise
+    on the particle scale does not feed back into the velocity. Falls back to the linear fit
+    (fewer than 8 nodes or cond > COND_MAX); where that fails too, fallback[i] is set (the
+    caller uses the corrected kernel gradient there)."""
+    M = np.empty((6, 6))
+    b = np.empty(6)
+    q = np.empty(6)
+    support = 2.0 * h
+    inv_h = 1.0 / h
+    for i in range(x.shape[0]):
+        fallback[i] = False
+        if not rows[i]:
+            continue
+        nin = 1
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            if (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 < support * support:
+                nin += 1
+        use = ORDER_QUADRATIC if nin >= MIN_NODES_QUAD else ORDER_LINEAR
+        done = False
+        while use >= ORDER_LINEAR and nin >= 3 and not done:
+            m = 6 if use == ORDER_QUADRATIC else 3
+            for a_ in range(m):
+                b[a_] = 0.0
+                for k in range(m):
+                    M[a_, k] = 0.0
+            for s in range(nbr_ptr[i] - 1, nbr_ptr[i + 1]):
+                j = i if s < nbr_ptr[i] else nbr_idx[s]
+                dxj = x[j, 0] - x[i, 0]
+                dyj = x[j, 1] - x[i, 1]
+                r = math.sqrt(dxj * dxj + dyj * dyj)
+                if r >= support:
+                    continue
+                w = vol[j] * kernel_value(kernel, r, h)
+                _basis(use, dxj * inv_h, dyj * inv_h, q)
+                for a_ in range(m):
+                    wq = w * q[a_]
+                    b[a_] += wq * f[j]
+                    for k in range(a_ + 1):
+                        M[a_, k] += wq * q[k]
+            cond = _cholesky_factor(M, m)
+            if cond <= COND_MAX:
+                _cholesky_solve(M, m, b)
+                out[i, 0] = b[1] * inv_h
+                out[i, 1] = b[2] * inv_h
+                done = True
+            else:
+                use -= 1
+        fallback[i] = not done

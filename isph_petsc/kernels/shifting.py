@@ -1,0 +1,136 @@
+"""Particle shifting (Lind et al. 2012), optional, with the free-surface correction."""
+import math
+
+from numba import njit
+
+from .gradients import pair_gradient, solve_correction
+from .sph import kernel_dwdr, kernel_value
+
+
+@njit(cache=True)
+def shifting_displacement(x, vol, kind, speed, free_surface, nbr_ptr, nbr_idx, h, kernel, A, dt,
+                          dx, max_shift, out):
+    """out_i = -D_i grad C_i with D_i = A h |u_i| dt and grad C_i = sum_j V_j
+    [1 + 0.2 (W_ij / W(dx))^4] grad_i W_ij over all neighbours within 2h, for fluid particles.
+    At and next to the free surface (the particle or a neighbour within 2h flagged) the
+    component along the surface normal n ~ -sum V grad W is removed, so the surface does not
+    diffuse outwards. |out_i| is capped at max_shift. Returns the number of capped shifts."""
+    w_dx = kernel_value(kernel, dx, h)
+    capped = 0
+    for i in range(x.shape[0]):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        if kind[i] != 0:
+            continue
+        gx = 0.0
+        gy = 0.0
+        nx = 0.0
+        ny = 0.0
+        near_surface = free_surface[i]
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r == 0.0 or r >= 2.0 * h:
+                continue
+            if free_surface[j]:
+                near_surface = True
+            c = kernel_dwdr(kernel, r, h) * vol[j] / r
+            f = 1.0 + 0.2 * (kernel_value(kernel, r, h) / w_dx) ** 4
+            gx += f * c * rx
+            gy += f * c * ry
+            nx -= c * rx
+            ny -= c * ry
+        D = A * h * speed[i] * dt
+        sx = -D * gx
+        sy = -D * gy
+        if near_surface:
+            nn = math.sqrt(nx * nx + ny * ny)
+            if nn > 0.0:
+                nx /= nn
+                ny /= nn
+                d = sx * nx + sy * ny
+                sx -= d * nx
+                sy -= d * ny
+        m = math.sqrt(sx * sx + sy * sy)
+        if m > max_shift:
+            sx *= max_shift / m
+            sy *= max_shift / m
+            capped += 1
+        out[i, 0] = sx
+        out[i, 1] = sy
+    return capped
+
+
+@njit(cache=True)
+def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap):
+    """Keeps fluid particles at least min_gap from the wall line of their nearest wall particle
+    (along that particle's normal, which points into the wall) and removes a velocity component
+    into the wall. A safeguard against penetration at large time steps; returns how many
+    particles it moved (reported per step, zero in a well-resolved run)."""
+    moved = 0
+    for i in range(x.shape[0]):
+        if kind[i] != 0:
+            continue
+        best = -1
+        bd = 1e300
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            if kind[j] != 1:
+                continue
+            d = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
+            if d < bd:
+                bd = d
+                best = j
+        if best < 0:
+            continue
+        nx = normal[best, 0]
+        ny = normal[best, 1]
+        gap = -((x[i, 0] - x[best, 0]) * nx + (x[i, 1] - x[best, 1]) * ny)
+        if gap < min_gap:
+            x[i, 0] -= (min_gap - gap) * nx
+            x[i, 1] -= (min_gap - gap) * ny
+            un = (u[i, 0] - wall_vel[best, 0]) * nx + (u[i, 1] - wall_vel[best, 1]) * ny
+            if un > 0.0:
+                u[i, 0] -= un * nx
+                u[i, 1] -= un * ny
+            moved += 1
+    return moved
+
+
+@njit(cache=True)
+def velocity_change_of_shift(x, vol, u, shift, rows, nbr_ptr, nbr_idx, h, kernel, min_det, out):
+    """out_i = (dr_i . grad) u_i with the kernel-gradient-corrected gradient of both velocity
+    components from one pass (one correction matrix per particle); the Taylor update that
+    carries the velocity field with a shifted particle."""
+    for i in range(x.shape[0]):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        if not rows[i]:
+            continue
+        s00 = 0.0
+        s01 = 0.0
+        s10 = 0.0
+        s11 = 0.0
+        b00 = 0.0
+        b01 = 0.0
+        b11 = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
+            if c == 0.0:
+                continue
+            du = u[j, 0] - u[i, 0]
+            dv = u[j, 1] - u[i, 1]
+            s00 += du * c * rx
+            s01 += du * c * ry
+            s10 += dv * c * rx
+            s11 += dv * c * ry
+            b00 -= c * rx * rx
+            b01 -= c * rx * ry
+            b11 -= c * ry * ry
+        gux, guy, _ = solve_correction(b00, b01, b11, s00, s01, min_det)
+        gvx, gvy, _ = solve_correction(b00, b01, b11, s10, s11, min_det)
+        out[i, 0] = shift[i, 0] * gux + shift[i, 1] * guy
+        out[i, 1] = shift[i, 0] * gvx + shift[i, 1] * gvy

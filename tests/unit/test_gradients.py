@@ -1,0 +1,65 @@
+"""SPH operators of the correction step against exact values (isph_r_method.md 5)."""
+import numpy as np
+
+from isph_petsc.kernels.gradients import (corrected_gradient, mls_gradient, summation_density,
+                                          viscous_acceleration)
+from isph_petsc.kernels.neighbors import neighbor_csr
+from isph_petsc.kernels.shifting import velocity_change_of_shift
+
+DX = 0.1
+H = 1.3 * DX
+
+
+def cloud(n=14, jitter=0.2, seed=2, half=False):
+    g = np.arange(n) * DX
+    X, Y = np.meshgrid(g, g)
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    x += np.random.default_rng(seed).uniform(-jitter, jitter, x.shape) * DX
+    if half:                     # a free surface at y = 0.65: truncated supports on top
+        x = x[x[:, 1] < 0.65]
+    vol = np.full(len(x), DX * DX)
+    nbr = neighbor_csr(x, 3.3 * DX)
+    inner = np.all((x > 3 * DX) & (x < (n - 4) * DX), axis=1)
+    return x, vol, nbr, inner
+
+
+def test_corrected_gradient_is_exact_for_linear_fields_also_at_a_surface():
+    x, vol, nbr, inner = cloud(half=True)
+    f = 3.0 * x[:, 0] - 2.0 * x[:, 1] + 1.0
+    out = np.zeros((len(x), 2))
+    bad = np.zeros(1, np.int64)
+    rows = np.ones(len(x), bool)
+    corrected_gradient(x, vol, f, rows, nbr[0], nbr[1], H, 0, out, bad)
+    top = inner & (x[:, 1] > 0.5)                       # within 2h of the surface
+    assert top.sum() >= 5 and bad[0] == 0
+    np.testing.assert_allclose(out[inner], np.tile([3.0, -2.0], (inner.sum(), 1)), atol=1e-10)
+
+
+def test_mls_gradient_is_exact_for_quadratic_fields():
+    x, vol, nbr, inner = cloud()
+    f = x[:, 0] ** 2 - 2 * x[:, 0] * x[:, 1] + 0.5 * x[:, 1] ** 2 + x[:, 1]
+    exact = np.column_stack([2 * x[:, 0] - 2 * x[:, 1], -2 * x[:, 0] + x[:, 1] + 1.0])
+    out = np.zeros((len(x), 2))
+    fb = np.zeros(len(x), bool)
+    mls_gradient(x, vol, f, np.ones(len(x), bool), nbr[0], nbr[1], H, 0, out, fb)
+    assert not fb[inner].any()
+    np.testing.assert_allclose(out[inner], exact[inner], atol=1e-9)
+
+
+def test_density_viscosity_and_shift_transport_on_simple_fields():
+    x, vol, nbr, inner = cloud(jitter=0.0)
+    rho = np.zeros(len(x))
+    summation_density(x, vol, 1000.0, nbr[0], nbr[1], H, 0, rho)
+    # lattice sum of the cubic spline at h = 1.3 dx: 1 to within 1e-4
+    np.testing.assert_allclose(rho[inner], 1000.0, rtol=1e-4)
+    u = np.tile([2.0, -1.0], (len(x), 1))
+    acc = np.ones((len(x), 2))
+    viscous_acceleration(x, vol, u, np.ones(len(x), bool), nbr[0], nbr[1], H, 0, 1e-6, acc)
+    assert np.abs(acc).max() == 0.0                     # no shear, no viscous force
+    # a linear velocity field moves exactly with the shift: du = (dr . grad) u
+    u = np.column_stack([x[:, 1], 2 * x[:, 0]])
+    shift = np.tile([0.01, 0.02], (len(x), 1))
+    du = np.zeros((len(x), 2))
+    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), nbr[0], nbr[1], H, 0,
+                             0.05, du)
+    np.testing.assert_allclose(du[inner], np.tile([0.02, 0.02], (inner.sum(), 1)), atol=1e-12)
