@@ -36,6 +36,8 @@ IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the reco
 FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
 SHIFTING = 2.0               # Lind et al. A: without shifting the toe clumps (rho* error 12 %)
 DT_STAR = 0.008              # the seed's fixed dt sqrt(g/h), the measured robust default
+GAMMA = 0.05                 # density-term weight: measured best of 0 / 0.01 / 0.05 / 0.1 (40x80,
+                             # bench/results/dam_break_sweep.md): p1 noise 0.16 against 0.35
 PARAMS = (
     Param("preset", str, "b", "the seed's case: a (front) or b (wall pressure)", choices=("a", "b")),
     Param("l", float, None, "column width [m] (default: the preset's)", minimum=0.0, unit=" m"),
@@ -124,7 +126,7 @@ def build(prm, numerics):
 
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
                  t_end=t_end, fixed_dt=fixed_dt, courant=0.5, time_scale=tscale,
-                 shifting=SHIFTING,
+                 shifting=SHIFTING, gamma=GAMMA,
                  snapshot_every=t_end / 40.0 if t_end > 0 else None,
                  domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
                  probes=probes, metrics=metrics, info=info)
@@ -164,6 +166,10 @@ def dam_break_metrics(hist, l, h, rho0, g, dx, preset):
             out["front_shift_T"] = FRONT_SHIFT
             out["front_error_rel"] = cmp
             out["front_error_max_rel"] = float(max(abs(v) for v in cmp.values()))
+            # sensitivity to the stated shift over the customary range 0.1-0.2
+            out["front_error_max_rel_by_shift"] = {
+                f"{sh:g}": float(max(abs(v) for v in front_comparison(T, Z, shift=sh).values()))
+                for sh in (0.1, 0.15, 0.2)}
     ts = t / math.sqrt(h / g)
     p = hist["p1"] / (rho0 * g * h)
     out["p1_impact_t_star"] = impact_time(ts, p)

@@ -3,7 +3,8 @@
 
 Application flags have two dashes; single-dash options (``-ksp_type bcgs``) go to PETSc's options
 database untouched, so any PETSc option works as in any PETSc program. Exit codes: 0 success,
-2 bad input (one message naming the value and the fix), 3 a pressure solve that did not converge.
+2 bad input (one message naming the value and the fix), 3 a pressure solve that did not
+converge or a blow-up (non-finite values, collapsed time step).
 """
 import os
 import sys
@@ -83,12 +84,12 @@ def cmd_run(argv):
     from .petsc_setup import init_petsc
     PETSc = init_petsc(petsc)
     from .pressure import PressureSolveError
-    from .runner import run
+    from .runner import SimulationError, run
     try:
         s = run(case, params, out, summary, quiet=run_opts["quiet"])
     except ConfigError as e:
         return _err(str(e))
-    except PressureSolveError as e:
+    except (PressureSolveError, SimulationError) as e:
         return _err(f"{e} Partial output kept as {out}.partial.", 3)
     except PETSc.Error as e:
         lines = [ln.split("] ", 1)[-1].strip() for ln in str(e).splitlines() if ln.strip()]

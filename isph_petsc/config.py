@@ -71,8 +71,8 @@ COMMON_PARAMS = (
           "case's)", minimum=4,
           min_inclusive=True, maximum=64),
     Param("mls", str, "quadratic", "interpolation F_j", choices=("quadratic", "linear", "shepard", "kernel")),
-    Param("gamma", float, 0.01, "weight of the density term in the mixed source (seed Eq. 12)",
-          minimum=0.0, maximum=0.3, min_inclusive=True),
+    Param("gamma", float, None, "weight of the density term in the mixed source (seed Eq. 12; "
+          "default: the case's)", minimum=0.0, maximum=0.3, min_inclusive=True),
     Param("equilibrate", bool, True, "row equilibration before the KSP"),
     Param("centre", str, None, "centre term of the Rankine rows: the MLS-interpolated value or "
           "the nodal p_i (default: the case's)", choices=("mls", "nodal")),
@@ -86,6 +86,8 @@ COMMON_PARAMS = (
           "the default; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
     Param("gradient", str, None, "pressure-gradient form of the correction step (default: "
           "the case's)", choices=("corrected", "mls")),
+    Param("free_slip", bool, None, "walls lend the fluid's tangential u* to the pressure "
+          "source (default true)"),
     Param("clamp_negative_pressure", bool, None, "use max(p, 0) in the pressure gradient "
           "(default: the case's)"),
     Param("free_surface", str, None, "free-surface detector (default: the case's)",

@@ -131,7 +131,13 @@ def _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt):
     for k in pr:
         if k in ("time", "front", "column_height", "volume"):
             continue
-        ax.plot(ts, pr[k][...] / (rho0 * g * h), lw=1, label=f"ISPH_R {k}")
+        pk = pr[k][...] / (rho0 * g * h)
+        ax.plot(ts, pk, lw=0.6, alpha=0.6, label=f"ISPH_R {k}")
+        if ts.size > 10:
+            # the same running mean over 0.1 in t sqrt(g/h) one would apply to the record
+            w = max(1, int(round(0.1 / max(np.median(np.diff(ts)), 1e-12))))
+            ax.plot(ts, np.convolve(pk, np.ones(w) / w, mode="same"), lw=1.4,
+                    label=f"{k}, running mean over 0.1")
     d = refdata.load(refdata.BUCHNER)
     if d is not None and preset == "b":
         ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=3, mfc="none", label="Buchner (2002) record")

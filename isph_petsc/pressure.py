@@ -4,9 +4,14 @@ one reused KSP, per-solve statistics and a clear error when a solve fails.
 Defaults (set on the objects before ``setFromOptions``, so the command line overrides them):
 GMRES + ILU(0), rtol 1e-6, atol 1e-15, max_it 10000. On more than one rank ``-pc_type ilu``
 (sequential only in PETSc) becomes block Jacobi with ILU(0) blocks, and this is said once.
+A solve that the KSP reports as diverged is retried once with a direct LU (a warning on stderr,
+``direct_fallbacks`` in the summary); only if that fails too is PressureSolveError raised.
+``-isph_no_direct_fallback`` switches the retry off (the first failure is then fatal).
 """
 import time
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from .petsc_setup import init_petsc, user_options
 
@@ -66,6 +71,10 @@ class PressureSolver:
         ksp.setTolerances(rtol=DEFAULTS["rtol"], atol=DEFAULTS["atol"], max_it=DEFAULTS["max_it"])
         ksp.setFromOptions()
         self.ksp = ksp
+        # a failed Krylov solve is retried once with a direct LU
+        self.fallback = not opts.getBool("isph_no_direct_fallback", False)
+        self.fallbacks = 0
+        self._lu = None
 
     @property
     def ksp_type(self):
@@ -116,6 +125,24 @@ class PressureSolver:
                            true_residual_norm=float(r.norm()), rhs_norm=float(b.norm()),
                            setup_time_s=t1 - t0, solve_time_s=t2 - t1, n_rows=int(A.getSize()[0]),
                            nnz=int(A.getInfo()["nz_used"]))
+        if reason < 0 and self.fallback:
+            # the configured Krylov solve failed (e.g. GMRES+ILU(0) stagnating on a violent
+            # splash): solve this one system with a direct LU instead, say so, and count it
+            first = stats.reason_name
+            sol, ok = self._direct_solve(A, b, x, r)
+            if ok:
+                self.fallbacks += 1
+                stats.reason = 1
+                stats.reason_name = f"DIRECT_LU_AFTER_{first}"
+                stats.true_residual_norm = float(r.norm())
+                stats.solve_time_s = time.perf_counter() - t1
+                self.log(f"warning: pressure solve {where}: ksp {self.ksp_type}/{self.pc_type} "
+                         f"{first} after {stats.iterations} iterations; solved with a direct LU "
+                         f"instead (true residual {stats.true_residual_norm:.2e}). Such "
+                         "fallbacks are counted in the summary (solver.direct_fallbacks).")
+                for v in (b, x, r):
+                    v.destroy()
+                return sol, stats
         sol = x.getArray().copy()
         for v in (b, x, r):
             v.destroy()
@@ -127,6 +154,30 @@ class PressureSolver:
                 "Try a stronger preconditioner (-pc_type ilu or hypre), a larger -ksp_max_it, "
                 "or a looser -ksp_rtol.")
         return sol, stats
+
+    def _direct_solve(self, A, b, x, r):
+        """x = A^{-1} b by LU (PETSc's own on one rank, MUMPS on several); returns (x, ok) with r
+        the residual b - A x."""
+        PETSc = self.PETSc
+        if self._lu is None:
+            ksp = PETSc.KSP().create(self.comm)
+            ksp.setOptionsPrefix("isph_fallback_")
+            ksp.setType("preonly")
+            pc = ksp.getPC()
+            pc.setType("lu")
+            if self.comm.getSize() > 1:
+                pc.setFactorSolverType("mumps")
+            self._lu = ksp
+        self._lu.reset()
+        self._lu.setOperators(A)
+        try:
+            self._lu.solve(b, x)
+        except PETSc.Error:
+            return None, False
+        A.mult(x, r)
+        r.aypx(-1.0, b)
+        ok = bool(np.isfinite(r.norm())) and r.norm() <= max(1e-6 * b.norm(), 1e-12)
+        return x.getArray().copy(), ok
 
     def destroy(self):
         if self._A is not None:

@@ -29,6 +29,9 @@ def numerics_from(params):
                     equilibrate=params["equilibrate"], centre=params["centre"] or "mls")
 
 
+DT_COLLAPSE = 1e-4    # an adaptive dt below this fraction of 0.25 sqrt(dx/g) means a runaway
+
+
 class SimulationError(RuntimeError):
     """The flow blew up (non-finite positions or velocities); the message says when."""
 
@@ -51,6 +54,8 @@ def build_scene(case, params):
         scene.shifting = params["shifting"]
     if params.get("gradient") is not None:
         scene.gradient = params["gradient"]
+    if params.get("free_slip") is not None:
+        scene.free_slip = params["free_slip"]
     if params.get("clamp_negative_pressure") is not None:
         scene.clamp_negative_pressure = params["clamp_negative_pressure"]
     if params.get("free_surface") is not None:
@@ -59,7 +64,8 @@ def build_scene(case, params):
         scene.snapshot_every = params["snapshot_every"]
     if params.get("nu") is not None:
         scene.nu = params["nu"]
-    scene.gamma = params.get("gamma", scene.gamma)
+    if params.get("gamma") is not None:
+        scene.gamma = params["gamma"]
     ps = scene.particles
     scene.particles = ps.take(spatial_order(ps.x, scene.dx))
     return scene
@@ -168,6 +174,8 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
         snap_dt = scene.snapshot_every or (scene.t_end / 40.0 if scene.t_end > 0 else 0.0)
         next_snap = snap_dt
         loop0 = time.perf_counter()
+        g_abs = float(np.hypot(*scene.gravity))
+        dt_gravity = 0.25 * np.sqrt(scene.dx / g_abs) if g_abs > 0 else np.inf
         while tnow < scene.t_end * (1.0 - 1e-12):
             ps = scene.particles
             dt, limit = time_step(scene, ps, stepper.fluid)
@@ -182,6 +190,13 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
                 raise SimulationError(
                     f"the flow blew up at step {step}, t = {tnow:.6g} s (non-finite velocity or "
                     f"position); dt was {dt:.3g} s ({limit}). Try a smaller --courant or --dt.")
+            if dt < DT_COLLAPSE * dt_gravity and tnow < scene.t_end * (1 - 1e-12):
+                umax_now = float(np.sqrt((ps.u[fl] ** 2).sum(axis=1).max()))
+                raise SimulationError(
+                    f"the time step collapsed at step {step}, t = {tnow:.6g} s: dt = {dt:.3g} s "
+                    f"({limit}), below {DT_COLLAPSE:g} of the gravity limit, with u_max = "
+                    f"{umax_now:.3g} m/s (a runaway particle). Try the fixed step (--dt or the "
+                    "case's fixed-step option) or a larger --courant.")
             t = time.perf_counter()
             if scene.domain is not None:
                 n_out = stepper.drop_fluid_outside(scene.domain)
@@ -233,6 +248,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
                    "reasons": sorted({s.reason_name for s in stats_all}),
                    "true_residual_max": max(s.true_residual_norm for s in stats_all),
                    "nnz_per_row": stats_all[-1].nnz / stats_all[-1].n_rows,
+                   "direct_fallbacks": solver.fallbacks,
                    "petsc_options": meta["petsc_options"]},
         "mls_evaluations": stepper.last_system.mls_counts,
         "pinned_blocks": stepper.last_system.pinned,

@@ -20,6 +20,7 @@ class Scene:
     fixed_dt: Optional[float] = None           # constant time step [s]; None = adaptive
     courant: float = 0.5                       # dt <= courant dx / |u|max when adaptive
     gradient: str = "corrected"                # pressure gradient: corrected | mls
+    free_slip: bool = True                     # walls lend the fluid's tangential u* to the source
     clamp_negative_pressure: bool = False      # p < 0 -> 0 in the correction step
     shifting: float = 0.0                      # Lind et al. coefficient A; 0 = no shifting
     wall_motion: Optional[Callable] = None     # t -> wall velocity; None = fixed walls

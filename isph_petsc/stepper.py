@@ -27,6 +27,7 @@ from .kernels import rankine
 from .kernels.gradients import (MIN_CORRECTION_DET, corrected_gradient, mls_gradient,
                                 summation_density, viscous_acceleration)
 from .kernels.probes import main_body
+from .kernels.walls import free_slip_velocity
 from .kernels.shifting import shifting_displacement, velocity_change_of_shift, wall_guard
 from .kernels.sph import KERNEL_IDS
 from .particles import DUMMY, FLUID, WALL
@@ -74,6 +75,8 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         self.fluid = ps.kind == FLUID
         self.has_walls = bool(np.any(ps.kind == WALL))
+        self.corners = (ps.kind == WALL) & np.any(ps.face_normals[:, 0] != ps.face_normals[:, 1],
+                                                  axis=1)
         self.nbr = None
         self.rho_star = np.full(len(ps), scene.rho0)
         self.last_system = None
@@ -154,6 +157,7 @@ class Stepper:
             keep = np.flatnonzero(~out)
             self.scene.particles = ps = ps.take(keep)
             self.fluid = ps.kind == FLUID
+            self.corners = self.corners[keep]
             self.rho_star = self.rho_star[keep]
             self.nbr = neighbours(ps, self.scene.numerics, self.scene.dx)
             if self.last_system is not None:      # per-particle diagnostics follow the particles
@@ -217,8 +221,19 @@ class Stepper:
         near_surface(ps.x, ps.kind, ps.free_surface, self.nbr[0], self.nbr[1], 2.0 * self.h,
                      near)
         rho_src = np.where(near, s.rho0, self.rho_star)
-        t = self._solve(t, ustar, wall_vel, dt, s.gamma, f"at step {step}, t = {time_now + dt:.6g} s, ",
-                        rho_src)
+        if self.has_walls and s.free_slip:
+            # walls lend the fluid's tangential u* to the source interpolation (free slip); the
+            # normal part, and so the Neumann data, stay the wall's own
+            ustar_src = np.empty_like(ustar)
+            free_slip_velocity(ps.x, ps.kind, ps.vol, ps.normal, ustar, self.nbr[0], self.nbr[1],
+                               self.h, self.kernel, ustar_src)
+            corner = self.corners
+            ustar_src[corner] = ustar[corner]      # corner Neumann data use both face normals
+            ustar_src[d] = ustar_src[ps.parent[d]]
+        else:
+            ustar_src = ustar
+        t = self._solve(t, ustar_src, wall_vel, dt, s.gamma,
+                        f"at step {step}, t = {time_now + dt:.6g} s, ", rho_src)
         grad = np.zeros((len(ps), 2))
         nbad = np.zeros(1, np.int64)
         pg = np.maximum(ps.p, 0.0) if s.clamp_negative_pressure else ps.p
@@ -248,8 +263,8 @@ class Stepper:
                 self.kernel, s.shifting, dt, s.dx, 0.2 * s.dx, shift))
             # carry the velocity with the shift: u += (dr . grad) u
             du = np.zeros((len(ps), 2))
-            velocity_change_of_shift(ps.x, ps.vol, ps.u, shift, fl, self.nbr[0], self.nbr[1],
-                                     self.h, self.kernel, MIN_CORRECTION_DET, du)
+            velocity_change_of_shift(ps.x, ps.vol, ps.u, shift, fl, ps.kind, self.nbr[0],
+                                     self.nbr[1], self.h, self.kernel, MIN_CORRECTION_DET, du)
             ps.u[fl] += du[fl]
             ps.x[fl] += shift[fl]
             t = self._timed("shift", t)

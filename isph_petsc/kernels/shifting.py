@@ -100,10 +100,13 @@ def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap):
 
 
 @njit(cache=True)
-def velocity_change_of_shift(x, vol, u, shift, rows, nbr_ptr, nbr_idx, h, kernel, min_det, out):
+def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, kernel, min_det,
+                             out):
     """out_i = (dr_i . grad) u_i with the kernel-gradient-corrected gradient of both velocity
     components from one pass (one correction matrix per particle); the Taylor update that
-    carries the velocity field with a shifted particle."""
+    carries the velocity field with a shifted particle. Fluid neighbours only: a wall's
+    velocity is not the fluid's, and with it a particle shifted off the bed would pick up a
+    spurious shear gradient and gain speed (measured: a fast layer on the bed at the toe)."""
     for i in range(x.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
@@ -118,6 +121,8 @@ def velocity_change_of_shift(x, vol, u, shift, rows, nbr_ptr, nbr_idx, h, kernel
         b11 = 0.0
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
+            if kind[j] != 0:
+                continue
             c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
             if c == 0.0:
                 continue

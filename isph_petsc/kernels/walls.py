@@ -6,7 +6,11 @@ p_d = p_w + offset_d . G_w, where G_w is the wall's pressure gradient known from
 data: G_w = n B for a plain wall; at a corner with face normals n_a != n_b,
 G_w = [n_a; n_b]^{-1} [B_a; B_b] (isph_r_method.md 3). Both are exact for linear pressure.
 """
+import math
+
 from numba import njit
+
+from .sph import kernel_value
 
 
 @njit(cache=True, inline="always")
@@ -43,3 +47,41 @@ def dummy_values(is_dummy, parent, offset, face_normals, ustar, wall_vel, rho0, 
             gx = (by * Ba - ay * Bb) / det
             gy = (-bx * Ba + ax * Bb) / det
         out[d] = offset[d, 0] * gx + offset[d, 1] * gy
+
+
+@njit(cache=True)
+def free_slip_velocity(x, kind, vol, normal, u, nbr_ptr, nbr_idx, h, kernel, out):
+    """Velocity a wall particle lends to interpolation (the PPE source): its own normal part
+    (u_i . n) n, and the tangential part of the kernel average of the fluid velocity within 2h
+    (free slip), or no tangential part where no fluid is near. Non-wall rows are copied. With
+    the wall's own zero tangential velocity instead, the MLS fit of u* near the bed sees a shear
+    layer of thickness h ending at the flow's toe, a spurious divergence there."""
+    for i in range(x.shape[0]):
+        out[i, 0] = u[i, 0]
+        out[i, 1] = u[i, 1]
+        if kind[i] != 1:
+            continue
+        sx = 0.0
+        sy = 0.0
+        sw = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            if kind[j] != 0:
+                continue
+            r = math.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2)
+            w = vol[j] * kernel_value(kernel, r, h)
+            sx += w * u[j, 0]
+            sy += w * u[j, 1]
+            sw += w
+        nx = normal[i, 0]
+        ny = normal[i, 1]
+        un = u[i, 0] * nx + u[i, 1] * ny
+        if sw > 0.0:
+            sx /= sw
+            sy /= sw
+            st = sx * nx + sy * ny
+            out[i, 0] = un * nx + (sx - st * nx)
+            out[i, 1] = un * ny + (sy - st * ny)
+        else:
+            out[i, 0] = un * nx
+            out[i, 1] = un * ny

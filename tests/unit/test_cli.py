@@ -24,8 +24,8 @@ BAD = [
     (["run", "still_water", "--gamma", "nan"], 2, "--gamma nan: must be a finite number"),
     (["run", "still_water", "--ny", "20", "-ksp_type", "foo"], 2, "Unable to find requested KSP type foo"),
     (["run", "still_water", "--ny", "20", "-pc_type", "nosuchpc"], 2, "Unable to find requested PC type nosuchpc"),
-    (["run", "still_water", "--ny", "20", "-pc_type", "none", "-ksp_max_it", "2"], 3,
-     "did not converge: DIVERGED_MAX_IT after 2 iterations"),
+    (["run", "still_water", "--ny", "20", "-pc_type", "none", "-ksp_max_it", "2",
+      "-isph_no_direct_fallback"], 3, "did not converge: DIVERGED_MAX_IT after 2 iterations"),
     (["frobnicate"], 2, "unknown command 'frobnicate'"),
     (["run", "dam_break", "--probe", "p9=1"], 2, "expected NAME=X,Y"),
     (["run", "dam_break", "--probe", "p1=3.2,0.1"], 2, "taken by a built-in probe"),
@@ -70,3 +70,14 @@ def test_split_petsc_args():
          "--quiet", "-pc_type", "ilu"], {"--ny", "--gamma"})
     assert app == ["--ny", "30", "--gamma", "-0.1", "--quiet"]
     assert petsc == ["-ksp_type", "bcgs", "-ksp_monitor", "-ksp_atol", "-1e-3", "-pc_type", "ilu"]
+
+
+def test_failed_krylov_solve_falls_back_to_direct_lu_and_says_so(tmp_path):
+    out = tmp_path / "f.h5"
+    p = run_cli(["run", "still_water", "--ny", "20", "-pc_type", "none", "-ksp_max_it", "2",
+                 "--output", str(out), "--quiet"])
+    assert p.returncode == 0, p.stderr
+    assert "DIVERGED_MAX_IT after 2 iterations; solved with a direct LU" in p.stderr
+    s = json.loads((tmp_path / "f.summary.json").read_text())
+    assert s["solver"]["direct_fallbacks"] == 1
+    assert s["metrics"]["p_error_max_rel"] < 1e-9       # the LU answer is exact hydrostatics

@@ -60,6 +60,6 @@ def test_density_viscosity_and_shift_transport_on_simple_fields():
     u = np.column_stack([x[:, 1], 2 * x[:, 0]])
     shift = np.tile([0.01, 0.02], (len(x), 1))
     du = np.zeros((len(x), 2))
-    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), nbr[0], nbr[1], H, 0,
-                             0.05, du)
+    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
+                             nbr[0], nbr[1], H, 0, 0.05, du)
     np.testing.assert_allclose(du[inner], np.tile([0.02, 0.02], (inner.sum(), 1)), atol=1e-12)
