@@ -1,0 +1,237 @@
+"""Dam-break validation and resolution study (issue 3 acceptance figures).
+
+Runs the two presets of the seed at the particle numbers of its Figs. 8-9 (40x80 ... 100x200)
+through the command line, exactly as a user would, and writes
+
+  bench/results/dam_break_study.json   every run's metrics, time-stepping and stage timings
+  bench/results/dam_break_study.md     the tables quoted in the README
+  bench/results/dam_break_front.png    preset a: front Z(T) per resolution vs Martin & Moyce
+  bench/results/dam_break_pressure.png preset b: p1 per resolution vs Buchner (2002)
+
+Convergence is reported as differences between successive resolutions: for the front the max
+|Z_N - Z_finest| over T < 3, for the probe the impact time and the plateau mean.
+
+    python bench/dam_break_study.py                 # all runs, 2 at a time (about 12 minutes)
+    python bench/dam_break_study.py --quick         # 40x80 and 60x120 only
+    python bench/dam_break_study.py --jobs 1        # one run at a time (wall times undisturbed)
+    python bench/dam_break_study.py --sweep         # preset b 40x80: time step and gamma sweep
+                                                    # (dam_break_sweep.json/.md)
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+OUT = os.path.join(ROOT, "bench", "results")
+L_A, H_B, G = 0.05715, 0.6, 9.81
+
+
+def run_case(preset, n, workdir, extra=()):
+    dx = (L_A if preset == "a" else H_B) / n
+    out = os.path.join(workdir, f"{preset}{n}.h5")
+    cmd = [sys.executable, "-m", "isph_petsc", "run", "dam_break", "--preset", preset,
+           "--dx", repr(dx), "--output", out, "--quiet", *extra]
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if p.returncode != 0:
+        return {"preset": preset, "n": n, "error": p.stderr.strip().splitlines()[-1:]}
+    s = json.load(open(os.path.splitext(out)[0] + ".summary.json"))
+    import h5py
+    with h5py.File(out) as f:
+        hist = {k: f["probes"][k][...].tolist() for k in f["probes"]}
+    return {"preset": preset, "n": n, "dx": dx, "command": " ".join(cmd[1:]).replace(out, "F.h5"),
+            "summary": s, "history": hist}
+
+
+def front_curve(r):
+    t = np.array(r["history"]["time"])
+    return t * math.sqrt(2 * G / L_A), np.array(r["history"]["front"]) / L_A
+
+
+def write_figures(runs):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from isph_petsc import refdata
+    from isph_petsc.cases.dam_break import FRONT_SHIFT
+    a = [r for r in runs if r["preset"] == "a" and "summary" in r]
+    b = [r for r in runs if r["preset"] == "b" and "summary" in r]
+    if a:
+        fig, ax = plt.subplots(figsize=(6.5, 4))
+        for r in a:
+            T, Z = front_curve(r)
+            ax.plot(T + FRONT_SHIFT, Z, lw=1, label=f"{r['n']}x{2 * r['n']}")
+        d = refdata.load(refdata.MARTIN_MOYCE)
+        if d is not None:
+            ax.plot(d[1][:, 0], d[1][:, 1], "ko", mfc="none", label="Martin & Moyce (1952)")
+        ax.set_xlim(0, 3.6)
+        ax.set_ylim(0.8, 5)
+        ax.set_xlabel(f"T = t sqrt(2g/l) (ISPH_R shifted by {FRONT_SHIFT} in T)")
+        ax.set_ylabel("Z = front / l")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.set_title("dam break (a): surge front")
+        fig.tight_layout()
+        fig.savefig(os.path.join(OUT, "dam_break_front.png"), dpi=130)
+        plt.close(fig)
+    if b:
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for r in b:
+            t = np.array(r["history"]["time"]) / math.sqrt(H_B / G)
+            ax.plot(t, np.array(r["history"]["p1"]) / (1000 * G * H_B), lw=0.8,
+                    label=f"{r['n']}x{2 * r['n']}")
+        d = refdata.load(refdata.BUCHNER)
+        if d is not None:
+            ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=3, mfc="none", label="Buchner (2002)")
+        ax.axvspan(3.5, 5.5, color="0.92", zorder=-1)
+        ax.set_xlabel("t sqrt(g/h)")
+        ax.set_ylabel("p1 / (rho g h)")
+        ax.set_xlim(0, 8)
+        ax.set_ylim(-0.5, 3)
+        ax.legend(fontsize=8, ncol=2)
+        ax.set_title("dam break (b): right-wall pressure at 0.1833 h")
+        fig.tight_layout()
+        fig.savefig(os.path.join(OUT, "dam_break_pressure.png"), dpi=130)
+        plt.close(fig)
+
+
+def tables(runs):
+    lines = ["# Dam-break study (issue 3)", "",
+             "Command per row: `python -m isph_petsc run dam_break --preset P --dx DX` "
+             "(defaults otherwise: nodal centre, 4 circle points, shifting A = 2, gamma = 0.05, the "
+             "seed's dt sqrt(g/h) = 0.008; one run at a time unless --jobs). Regenerate with `python bench/dam_break_study.py`.", ""]
+    a = sorted([r for r in runs if r["preset"] == "a" and "summary" in r], key=lambda r: r["n"])
+    b = sorted([r for r in runs if r["preset"] == "b" and "summary" in r], key=lambda r: r["n"])
+    if a:
+        Tf, Zf = front_curve(a[-1])
+        lines += ["## Preset a: surge front against Martin & Moyce (shift 0.15 in T)", "",
+                  "| particles | dx [m] | max rel. error T<3 | errors at T = 0.83 / 1.22 / 2.00 / 2.55 "
+                  "| max error with shift 0.1 / 0.2 | max dZ to finest, T<3 | wall [s] |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in a:
+            m = r["summary"]["metrics"]
+            T, Z = front_curve(r)
+            sel = Tf < 3.0
+            dz = float(np.max(np.abs(np.interp(Tf[sel], T, Z) - Zf[sel])))
+            errs = " / ".join(f"{100 * v:+.1f}%" for v in m["front_error_rel"].values())
+            bys = m["front_error_max_rel_by_shift"]
+            lines.append(f"| {r['n']}x{2 * r['n']} | {r['dx']:.3g} | {100 * m['front_error_max_rel']:.1f}% "
+                         f"| {errs} | {100 * bys['0.1']:.1f}% / {100 * bys['0.2']:.1f}% | {dz:.3f} "
+                         f"| {r['summary']['wall_time_s']:.0f} |")
+        lines.append("")
+    if b:
+        lines += ["## Preset b: right-wall pressure against Buchner (2002)", "",
+                  "| particles | impact t* (record 2.512) | plateau mean 3.5-5.5 (record "
+                  f"{b[0]['summary']['metrics'].get('record_plateau_mean', float('nan')):.3f}) | "
+                  "p1 std in plateau | volume change | density error rms (mean / max over steps) "
+                  "| lost particles | steps | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
+        for r in b:
+            m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
+            lines.append(f"| {r['n']}x{2 * r['n']} | {m['p1_impact_t_star']:.3f} ({m['impact_time_diff']:+.3f}) "
+                         f"| {m['p1_plateau_mean']:.3f} ({100 * m['plateau_diff_rel']:+.1f}%) "
+                         f"| {plateau_std(r):.3f} | {m['volume_change_rel']:+.2e} | {ts['density_error_rms_mean']:.3f} / "
+                         f"{ts['density_error_rms_max']:.3f} | {ts['lost_particles']} | "
+                         f"{r['summary']['steps'] - 1} | {r['summary']['wall_time_s']:.0f} |")
+        lines.append("")
+        fin = b[-1]["summary"]
+        st = fin["stage_times_s"]
+        tot = sum(st.values())
+        lines += [f"## Stage times, preset b at {b[-1]['n']}x{2 * b[-1]['n']} "
+                  f"(wall {fin['wall_time_s']:.0f} s, {fin['steps'] - 1} steps)", "",
+                  "| stage | s | share |", "|---|---|---|"]
+        for k, v in sorted(st.items(), key=lambda kv: -kv[1]):
+            lines.append(f"| {k} | {v:.1f} | {100 * v / tot:.0f}% |")
+        lines.append("")
+    for r in runs:
+        if "error" in r:
+            lines.append(f"- FAILED: preset {r['preset']} {r['n']}: {r['error']}")
+    return "\n".join(lines) + "\n"
+
+
+SWEEP = [("seed dt* 0.008 (default)", ()), ("--courant 0.25", ("--courant", "0.25")),
+         ("--courant 0.5", ("--courant", "0.5")), ("--courant 1.0", ("--courant", "1.0")),
+         ("--gamma 0", ("--gamma", "0")), ("--gamma 0.05", ("--gamma", "0.05")),
+         ("--gamma 0.1", ("--gamma", "0.1")), ("--shifting 0", ("--shifting", "0")),
+         ("--centre mls", ("--centre", "mls")), ("--free-slip false", ("--free-slip", "false")),
+         ("--clamp-negative-pressure true", ("--clamp-negative-pressure", "true"))]
+
+
+def plateau_std(r):
+    """Standard deviation of p1/(rho g h) over t sqrt(g/h) in [3.5, 5.5]: the pressure noise."""
+    t = np.array(r["history"]["time"]) / math.sqrt(H_B / G)
+    p = np.array(r["history"]["p1"]) / (1000 * G * H_B)
+    w = (t >= 3.5) & (t <= 5.5)
+    return float(p[w].std()) if w.any() else float("nan")
+
+
+def sweep(jobs):
+    with tempfile.TemporaryDirectory() as tmp:
+        def one(item):
+            label, extra = item
+            sub = os.path.join(tmp, str(abs(hash(label))))
+            os.makedirs(sub)
+            return label, run_case("b", 40, sub, extra)
+        with ThreadPoolExecutor(jobs) as ex:
+            res = list(ex.map(one, SWEEP))
+    lines = ["# Dam break (b), 40x80: time step, gamma, shifting and centre-term sweep", "",
+             "`python -m isph_petsc run dam_break --preset b --dx 0.015 OPTION`; regenerate with "
+             "`python bench/dam_break_study.py --sweep`.", "",
+             "| option | impact t* (record 2.512) | plateau mean (record 0.545) | p1 std in plateau "
+             "| steps | u_max [m/s] | lost particles | wall-guard moves | density error rms (mean) "
+             "| wall [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, r in res:
+        if "error" in r:
+            lines.append(f"| {label} | failed: {' '.join(r['error'])[:120]} | | | | | | | | |")
+            continue
+        m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
+        lines.append(f"| {label} | {m['p1_impact_t_star']:.3f} | {m.get('p1_plateau_mean', float('nan')):.3f} "
+                     f"| {plateau_std(r):.3f} | {r['summary']['steps'] - 1} | {ts['u_max']:.1f} | {ts['lost_particles']} "
+                     f"| {ts['wall_guard_moves']} | {ts['density_error_rms_mean']:.3f} "
+                     f"| {r['summary']['wall_time_s']:.0f} |")
+    md = "\n".join(lines) + "\n"
+    print(md)
+    with open(os.path.join(OUT, "dam_break_sweep.md"), "w") as f:
+        f.write(md)
+    with open(os.path.join(OUT, "dam_break_sweep.json"), "w") as f:
+        json.dump([{"option": lab, **{k: v for k, v in r.items() if k != "history"}}
+                   for lab, r in res], f, indent=1)
+    return 0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="40x80 and 60x120 only")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--presets", default="ab")
+    ap.add_argument("--sweep", action="store_true", help="preset b 40x80 option sweep")
+    args = ap.parse_args()
+    if args.sweep:
+        os.makedirs(OUT, exist_ok=True)
+        return sweep(args.jobs)
+    ns = [40, 60] if args.quick else [40, 60, 80, 100]
+    jobs = [(p, n) for p in args.presets for n in sorted(ns, reverse=True)]
+    os.makedirs(OUT, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        with ThreadPoolExecutor(args.jobs) as ex:
+            runs = list(ex.map(lambda j: run_case(j[0], j[1], tmp), jobs))
+    write_figures(runs)
+    md = tables(runs)
+    print(md)
+    slim = [{k: v for k, v in r.items() if k != "history"} for r in runs]
+    tag = "_quick" if args.quick else ""
+    with open(os.path.join(OUT, f"dam_break_study{tag}.json"), "w") as f:
+        json.dump(slim, f, indent=1)
+    with open(os.path.join(OUT, f"dam_break_study{tag}.md"), "w") as f:
+        f.write(md)
+    return 1 if any("error" in r for r in runs) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
