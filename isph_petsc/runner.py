@@ -29,6 +29,9 @@ def numerics_from(params):
                     equilibrate=params["equilibrate"], centre=params["centre"] or "mls")
 
 
+# common parameters that, when given, replace the scene attribute of the same name
+SCENE_OVERRIDES = ("shifting", "gradient", "free_slip", "clamp_negative_pressure", "free_surface",
+                   "snapshot_every", "nu", "gamma")
 DT_COLLAPSE = 1e-4    # an adaptive dt below this fraction of 0.25 sqrt(dx/g) means a runaway
 
 
@@ -50,22 +53,9 @@ def build_scene(case, params):
         scene.courant = params["courant"]
         if params.get("dt") is None and params.get("dt_star") is None:
             scene.fixed_dt = None         # an explicit Courant number asks for adaptive steps
-    if params.get("shifting") is not None:
-        scene.shifting = params["shifting"]
-    if params.get("gradient") is not None:
-        scene.gradient = params["gradient"]
-    if params.get("free_slip") is not None:
-        scene.free_slip = params["free_slip"]
-    if params.get("clamp_negative_pressure") is not None:
-        scene.clamp_negative_pressure = params["clamp_negative_pressure"]
-    if params.get("free_surface") is not None:
-        scene.free_surface = params["free_surface"]
-    if params.get("snapshot_every") is not None:
-        scene.snapshot_every = params["snapshot_every"]
-    if params.get("nu") is not None:
-        scene.nu = params["nu"]
-    if params.get("gamma") is not None:
-        scene.gamma = params["gamma"]
+    for name in SCENE_OVERRIDES:
+        if params.get(name) is not None:
+            setattr(scene, name, params[name])
     ps = scene.particles
     scene.particles = ps.take(spatial_order(ps.x, scene.dx))
     return scene
