@@ -23,7 +23,9 @@ class Scene:
     free_slip: bool = True                     # walls lend the fluid's tangential u* to the source
     clamp_negative_pressure: bool = False      # p < 0 -> 0 in the correction step
     shifting: float = 0.0                      # Lind et al. coefficient A; 0 = no shifting
-    wall_motion: Optional[Callable] = None     # t -> wall velocity; None = fixed walls
+    # moving walls: [(mask over global ids of the group's wall and dummy particles, law)], each
+    # law a motion.* object with state(t) -> (X, U, A); None or [] = fixed walls
+    wall_motion: Optional[list] = None
     snapshot_every: Optional[float] = None     # simulated time between snapshots [s]
     time_scale: float = 1.0                    # sqrt(L/g) of the case, for dimensionless output
     domain: Optional[tuple] = None             # (xmin, xmax, ymin, ymax): fluid leaving is removed

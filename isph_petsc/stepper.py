@@ -79,6 +79,10 @@ class Stepper:
                                                   axis=1)
         self.nbr = None
         self.rho_star = np.full(len(ps), scene.rho0)
+        # moving wall groups: (particle mask, motion law); scene masks are over global ids
+        self.wall_groups = [(np.asarray(mask, bool)[ps.gid] & ~self.fluid, law)
+                            for mask, law in (scene.wall_motion or ())]
+        self.x_wall0 = ps.x.copy()
         self.last_system = None
         self.last_stats = None
         self.step_info = {}
@@ -91,7 +95,7 @@ class Stepper:
         if s.nu > 0.0:
             out.append("viscosity")
         out.append("predict")
-        if s.wall_motion is not None:
+        if self.wall_groups:
             out.append("move_walls")
         out += ["neighbours", "density"]
         if self.detector.changes:
@@ -158,6 +162,8 @@ class Stepper:
             self.scene.particles = ps = ps.take(keep)
             self.fluid = ps.kind == FLUID
             self.corners = self.corners[keep]
+            self.wall_groups = [(m[keep], law) for m, law in self.wall_groups]
+            self.x_wall0 = self.x_wall0[keep]
             self.rho_star = self.rho_star[keep]
             self.nbr = neighbours(ps, self.scene.numerics, self.scene.dx)
             if self.last_system is not None:      # per-particle diagnostics follow the particles
@@ -201,8 +207,15 @@ class Stepper:
         d = ps.kind == DUMMY
         ustar[d] = ustar[ps.parent[d]]
         ps.x[fl] = x_n[fl] + dt * ustar[fl]
-        wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; fixed walls
+        wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; zero for fixed walls
         t = self._timed("predict", t)
+        if self.wall_groups:
+            # rigid wall groups (walls and their dummies) to their t^{n+1} position and velocity
+            for m, law in self.wall_groups:
+                X, U, _ = law.state(time_now + dt)
+                ps.x[m] = self.x_wall0[m] + X
+                wall_vel[m] = U
+            t = self._timed("move_walls", t)
         self.nbr = neighbours(ps, s.numerics, s.dx)
         t = self._timed("neighbours", t)
         # rho* at the predicted positions of all particles: walls and dummies advanced by
@@ -211,7 +224,7 @@ class Stepper:
         # in the bottom row of still water at dx = 0.025 m), a bias the density term then acts on
         xd = ps.x.copy()
         nf = ~fl
-        xd[nf] += dt * ustar[nf]
+        xd[nf] += dt * (ustar[nf] - wall_vel[nf])     # walls already at t^{n+1}
         t = self._density_and_surface(t, xd)
         # the density term only where the kernel support is complete: next to the free surface
         # rho* is biased low by the truncated kernel (not by compression), and that bias would
@@ -249,6 +262,8 @@ class Stepper:
                                self.kernel, grad, nbad)
         ps.u[fl] = ustar[fl] - (dt / s.rho0) * grad[fl]
         ps.x[fl] = x_n[fl] + 0.5 * dt * (u_n[fl] + ps.u[fl])
+        for m, _ in self.wall_groups:
+            ps.u[m] = wall_vel[m]          # the walls' U^{n+1} is next step's U^n
         t = self._timed("correct", t)
         info = {"uncorrected_gradients": int(nbad[0])}
         if self.has_walls:
