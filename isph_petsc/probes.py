@@ -19,6 +19,21 @@ class WallPressure:
         return 0.0 if np.isnan(v) else v
 
 
+class MovingWallPressure(WallPressure):
+    """A sensor fixed to a moving wall group: WallPressure at (x, y) + X(t) of its motion law."""
+
+    def __init__(self, x, y, law):
+        super().__init__(x, y)
+        self.law = law
+
+    def __call__(self, ctx):
+        X = self.law.state(ctx.time)[0]
+        ps = ctx.ps
+        v = shepard_at(self.x + X[0], self.y + X[1], ps.x, ps.vol, ps.p, ps.kind == FLUID,
+                       ctx.h, ctx.kernel)
+        return 0.0 if np.isnan(v) else v
+
+
 class SurgeFront:
     """Distance from the wall at x_wall to the leading particle of the flow's main body (the
     largest set of fluid particles linked closer than 1.5 dx: spray and droplets excluded)."""

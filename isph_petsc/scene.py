@@ -26,6 +26,8 @@ class Scene:
     # moving walls: [(mask over global ids of the group's wall and dummy particles, law)], each
     # law a motion.* object with state(t) -> (X, U, A); None or [] = fixed walls
     wall_motion: Optional[list] = None
+    # extra body force per unit mass f(t) -> (ax, ay) [m/s^2], added to gravity (a tank frame)
+    body_force: Optional[Callable] = None
     snapshot_every: Optional[float] = None     # simulated time between snapshots [s]
     time_scale: float = 1.0                    # sqrt(L/g) of the case, for dimensionless output
     domain: Optional[tuple] = None             # (xmin, xmax, ymin, ymax): fluid leaving is removed

@@ -49,8 +49,9 @@ class ProbeContext:
     """What probes may use at the end of a step: particles, lists, h, kernel id, dx, and the
     main body of the flow (computed once per step on first use)."""
 
-    def __init__(self, ps, nbr, h, kernel, dx):
+    def __init__(self, ps, nbr, h, kernel, dx, time=0.0):
         self.ps, self.nbr, self.h, self.kernel, self.dx = ps, nbr, h, kernel, dx
+        self.time = time
         self._body = None
 
     @property
@@ -144,8 +145,9 @@ class Stepper:
         self.last_stats = stats
         return t
 
-    def sample_probes(self, t):
-        ctx = ProbeContext(self.scene.particles, self.nbr, self.h, self.kernel, self.scene.dx)
+    def sample_probes(self, t, time_now=0.0):
+        ctx = ProbeContext(self.scene.particles, self.nbr, self.h, self.kernel, self.scene.dx,
+                           time_now)
         self.probe_values = {k: float(f(ctx)) for k, f in self.scene.probes.items()}
         return self._timed("probes", t)
 
@@ -197,6 +199,9 @@ class Stepper:
         u_n = ps.u.copy()
         acc = np.zeros((len(ps), 2))
         acc[:] = self.g
+        if s.body_force is not None:
+            # a frame acceleration (tank frame of a moving tank), at mid-step
+            acc += np.asarray(s.body_force(time_now + 0.5 * dt), float)
         if s.nu > 0.0:
             visc = np.zeros((len(ps), 2))
             viscous_acceleration(ps.x, ps.vol, ps.u, fl, self.nbr[0], self.nbr[1], self.h,
@@ -290,5 +295,5 @@ class Stepper:
         info["density_error_max"] = float(np.abs(f[inner]).max()) if inner.any() else 0.0
         self.step_info = info
         if s.probes:
-            self.sample_probes(t)
+            self.sample_probes(t, time_now + dt)
         return self.last_stats
