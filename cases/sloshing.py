@@ -3,9 +3,8 @@
 Tank l = 0.6 m long and 0.3 m high, filled to d = 0.12 m, swayed as X = a0 (1 - cos(2 pi t/T0))
 with a0 = 0.05 m and T0 = 1.5 s (the first linear mode is T1 = 1.17 s). Particles: --ny over the
 depth (the seed's 20x100 ... 50x250 are --ny 20 ... 50). The pressure sensor p1 is on the left
-wall at h1/l = 0.1667 (0.1 m above the bed) and moves with the tank. The tank is open at the
-top here (a roof is still to do): with the seed's a0 the run-up overtops it and the fluid thrown
-out is removed and counted.
+wall at h1/l = 0.1667 (0.1 m above the bed) and moves with the tank. The tank is closed (a
+roof row with its dummies): with the seed's a0 the run-up reaches the roof.
 
 --frame inertial (default): the tank's walls and dummies move with the sway law and carry its
 velocity into the Neumann condition. --frame tank: fixed walls and the body force
@@ -52,7 +51,7 @@ def build(prm, numerics):
     nx = lattice_count(L, dx, "--length") - 1
     rho0, g = prm["rho0"], prm["g"]
     fluid, _ = fluid_block(dx, dx, nx, prm["ny"], dx, rho0)
-    tank = rectangular_tank(L, H, dx, n_dummy=3, rho0=rho0, exact=False)
+    tank = rectangular_tank(L, H, dx, n_dummy=3, rho0=rho0, exact=False, closed=True)
     ps = assemble_scene_particles([fluid, tank])
     law = Sway(prm["a0"], prm["period"])
     y1 = PROBE_HEIGHT * L
@@ -67,7 +66,7 @@ def build(prm, numerics):
     if prm["frame"] == "inertial":
         scene.wall_motion = [(ps.kind != FLUID, law)]      # the whole tank, rigidly
         scene.probes = {"p1": MovingWallPressure(0.0, y1, law)}
-        # the box the swaying tank sweeps; fluid thrown over the open top and out is removed
+        # the box the swaying tank sweeps: a particle leaving it went through a wall (removed)
         scene.domain = (-4 * dx, L + 2 * abs(prm["a0"]) + 4 * dx, -4 * dx, 10 * H)
     else:
         scene.body_force = lambda t: (-law.state(t)[2][0], 0.0)

@@ -45,10 +45,10 @@ def fluid_block(x0, y0, nx, ny, dx, rho0, jitter=0.0, rng=None, keep_top_row_hei
     return ps, top
 
 
-def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0, exact=True):
-    """Open-topped rectangular tank, inner corner at (0, 0): bottom wall row y = 0 for x in
-    [0, length], side rows x = 0 and x = length for y in (0, height], n_dummy dummy layers
-    outside. With exact=False the length and height need not be whole multiples of dx: the wall
+def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0, exact=True, closed=False):
+    """Rectangular tank, inner corner at (0, 0): bottom wall row y = 0 for x in [0, length],
+    side rows x = 0 and x = length for y in (0, height], n_dummy dummy layers outside; with
+    closed=True a roof row y = height as well (its two corners like the bottom ones). With exact=False the length and height need not be whole multiples of dx: the wall
     rows take the nearest whole number of spacings (each within half a spacing of dx; e.g. the
     seed's tank of 5.366 h). Returns a ParticleSet of WALL then DUMMY particles."""
     if exact:
@@ -68,9 +68,17 @@ def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0, exact=True):
             walls.append((length, 0.0, (s, -s), right, down))
         else:
             walls.append((i * sx, 0.0, down, down, down))
+    up = (0.0, 1.0)
     for j in range(1, nyw + 1):
+        if closed and j == nyw:
+            walls.append((0.0, j * sy, (-s, s), left, up))
+            walls.append((length, j * sy, (s, s), right, up))
+            continue
         walls.append((0.0, j * sy, left, left, left))
         walls.append((length, j * sy, right, right, right))
+    if closed:
+        for i in range(1, nxw):
+            walls.append((i * sx, height, up, up, up))
     nw = len(walls)
     xw = np.array([[w[0], w[1]] for w in walls])
     normal = np.array([w[2] for w in walls])

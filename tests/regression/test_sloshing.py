@@ -1,7 +1,7 @@
 """Short sloshing runs in both frames (seed Sec. 6.2, coarse): physical invariants only — no
 fluid particle outside the (moving) tank walls, no particle lost, finite probe pressure, the
 stage list of a moving tank. The sway amplitude is reduced to a0 = 0.01 m so that the run-up
-stays below the tank's open top (the seed's 0.05 m overtops it: the closed tank is still to do).
+stays gentle: at the seed's 0.05 m the run is unstable after the first roof impacts (open issue).
 The inertial/tank-frame agreement is a benchmark figure, not a test tolerance."""
 import json
 
@@ -30,4 +30,4 @@ def test_sloshing_runs_in_both_frames(tmp_path):
                 X = law.state(g.attrs["time"])[0][0] if frame == "inertial" else 0.0
                 fl = k == 0
                 assert x[fl, 0].min() > X and x[fl, 0].max() < X + 0.6
-                assert x[fl, 1].min() > 0.0
+                assert x[fl, 1].min() > 0.0 and x[fl, 1].max() < 0.3      # bed and roof
