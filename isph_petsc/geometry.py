@@ -48,7 +48,8 @@ def fluid_block(x0, y0, nx, ny, dx, rho0, jitter=0.0, rng=None, keep_top_row_hei
 def rectangular_tank(length, height, dx, n_dummy=3, rho0=1000.0, exact=True, closed=False):
     """Rectangular tank, inner corner at (0, 0): bottom wall row y = 0 for x in [0, length],
     side rows x = 0 and x = length for y in (0, height], n_dummy dummy layers outside; with
-    closed=True a roof row y = height as well (its two corners like the bottom ones). With exact=False the length and height need not be whole multiples of dx: the wall
+    closed=True a roof row y = height as well (its two corners like the bottom ones). With
+    exact=False the length and height need not be whole multiples of dx: the wall
     rows take the nearest whole number of spacings (each within half a spacing of dx; e.g. the
     seed's tank of 5.366 h). Returns a ParticleSet of WALL then DUMMY particles."""
     if exact:

@@ -46,7 +46,7 @@ class PressureSystem:
     vals: np.ndarray
     rhs: np.ndarray
     row_particle: np.ndarray     # local particle index of each row
-    row_type: np.ndarray         # per particle, rankine.NONE/INNER/...
+    row_type: np.ndarray         # per particle, the row kind assembled (rankine.NONE/INNER/...)
     row_of: np.ndarray           # per particle, global row id (-1 for dummies)
     R: np.ndarray                # Rankine radius per particle (0 where unused)
     mls_counts: dict = field(default_factory=dict)
@@ -138,10 +138,11 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
     pinned = 0
     for _ in range(2):
         row_of = global_rows(row_type, ps.n_owned, row_start)
+        used_type = row_type.copy()
         indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
             ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dval, pD, R, ps.normal,
             wall_rhs, ustar, rho_star, nbr[0], nbr[1], h, kern, order, numerics.n_theta, gamma,
-            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal")
+            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type)
         singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
         if not singular.any():
             break
@@ -157,7 +158,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
                   "no_nodes": int(counts[ORDER_NONE + 9]), "neumann_to_interp": int(counts[19]),
                   "inner_to_interp": int(counts[18])}
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
-                          row_type=row_type, row_of=row_of, R=R, mls_counts=mls_counts,
+                          row_type=used_type, row_of=row_of, R=R, mls_counts=mls_counts,
                           dummy_value=dval,
                           pinned=pinned, row_start=row_start,
                           n_global=rhs.shape[0] if n_global is None else n_global)

@@ -13,10 +13,14 @@ class WallPressure:
     def __init__(self, x, y):
         self.x, self.y = float(x), float(y)
 
-    def __call__(self, ctx):
+    @staticmethod
+    def average_at(ctx, x, y):
         ps = ctx.ps
-        v = shepard_at(self.x, self.y, ps.x, ps.vol, ps.p, ps.kind == FLUID, ctx.h, ctx.kernel)
+        v = shepard_at(x, y, ps.x, ps.vol, ps.p, ps.kind == FLUID, ctx.h, ctx.kernel)
         return 0.0 if np.isnan(v) else v
+
+    def __call__(self, ctx):
+        return self.average_at(ctx, self.x, self.y)
 
 
 class MovingWallPressure(WallPressure):
@@ -28,10 +32,7 @@ class MovingWallPressure(WallPressure):
 
     def __call__(self, ctx):
         X = self.law.state(ctx.time)[0]
-        ps = ctx.ps
-        v = shepard_at(self.x + X[0], self.y + X[1], ps.x, ps.vol, ps.p, ps.kind == FLUID,
-                       ctx.h, ctx.kernel)
-        return 0.0 if np.isnan(v) else v
+        return self.average_at(ctx, self.x + X[0], self.y + X[1])
 
 
 class SurgeFront:

@@ -61,13 +61,18 @@ def build_scene(case, params):
     return scene
 
 
+def gravity_dt(scene):
+    """The gravity limit 0.25 sqrt(dx/|g|) of the time step (inf without gravity)."""
+    g = float(np.hypot(*scene.gravity))
+    return 0.25 * np.sqrt(scene.dx / g) if g > 0 else np.inf
+
+
 def time_step(scene, ps, fluid):
     """dt = min(courant dx/|u|max, 0.125 dx^2/nu, 0.25 sqrt(dx/|g|)) (isph_r_method.md 5), or
     the scene's fixed dt."""
     if scene.fixed_dt is not None:
         return scene.fixed_dt, "fixed"
-    g = float(np.hypot(*scene.gravity))
-    cands = {"gravity": 0.25 * np.sqrt(scene.dx / g) if g > 0 else np.inf}
+    cands = {"gravity": gravity_dt(scene)}
     umax = float(np.sqrt((ps.u[fluid] ** 2).sum(axis=1).max())) if fluid.any() else 0.0
     if umax > 0:
         cands["cfl"] = scene.courant * scene.dx / umax
@@ -164,8 +169,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
         snap_dt = scene.snapshot_every or (scene.t_end / 40.0 if scene.t_end > 0 else 0.0)
         next_snap = snap_dt
         loop0 = time.perf_counter()
-        g_abs = float(np.hypot(*scene.gravity))
-        dt_gravity = 0.25 * np.sqrt(scene.dx / g_abs) if g_abs > 0 else np.inf
+        dt_gravity = gravity_dt(scene)
         while tnow < scene.t_end * (1.0 - 1e-12):
             ps = scene.particles
             dt, limit = time_step(scene, ps, stepper.fluid)

@@ -76,8 +76,8 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         self.fluid = ps.kind == FLUID
         self.has_walls = bool(np.any(ps.kind == WALL))
-        self.corners = (ps.kind == WALL) & np.any(ps.face_normals[:, 0] != ps.face_normals[:, 1],
-                                                  axis=1)
+        faces = ps.face_normals
+        self.plain_walls = (ps.kind == WALL) & np.all(faces[:, 0] == faces[:, 1], axis=1)
         self.nbr = None
         self.rho_star = np.full(len(ps), scene.rho0)
         # moving wall groups: (particle mask, motion law); scene masks are over global ids
@@ -163,7 +163,7 @@ class Stepper:
             keep = np.flatnonzero(~out)
             self.scene.particles = ps = ps.take(keep)
             self.fluid = ps.kind == FLUID
-            self.corners = self.corners[keep]
+            self.plain_walls = self.plain_walls[keep]
             self.wall_groups = [(m[keep], law) for m, law in self.wall_groups]
             self.x_wall0 = self.x_wall0[keep]
             self.rho_star = self.rho_star[keep]
@@ -243,10 +243,8 @@ class Stepper:
             # walls lend the fluid's tangential u* to the source interpolation (free slip); the
             # normal part, and so the Neumann data, stay the wall's own
             ustar_src = np.empty_like(ustar)
-            free_slip_velocity(ps.x, ps.kind, ps.vol, ps.normal, ustar, self.nbr[0], self.nbr[1],
-                               self.h, self.kernel, ustar_src)
-            corner = self.corners
-            ustar_src[corner] = ustar[corner]      # corner Neumann data use both face normals
+            free_slip_velocity(ps.x, self.plain_walls, ps.vol, ps.kind, ps.normal, ustar,
+                               self.nbr[0], self.nbr[1], self.h, self.kernel, ustar_src)
             ustar_src[d] = ustar_src[ps.parent[d]]
         else:
             ustar_src = ustar

@@ -124,7 +124,7 @@ def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
 @njit(cache=True)
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
-                  gamma, rho0, dt, dx, equilibrate, nodal_centre):
+                  gamma, rho0, dt, dx, equilibrate, nodal_centre, used_type):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order.
 
@@ -133,7 +133,8 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     with no such row is singular. counts[order + 9] is the number of MLS evaluations that used
     each order (ORDER_NONE = -9 at index 0); counts[19] the Neumann rows that fell back to
     INTERP because their moment matrix was singular; counts[18] the inner rows that became
-    INTERP rows (diagonal ratio below MIN_DIAGONAL_RATIO_*).
+    INTERP rows (diagonal ratio below MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind
+    actually assembled for particle i (row_type with those conversions).
     """
     n = x.shape[0]
     nrows = 0
@@ -170,6 +171,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
         if rt == NONE:
             continue
         row_particle[r] = i
+        used_type[i] = rt
         if rt == DIRICHLET:
             cols[cur] = row_of[i]
             vals[cur] = 1.0
@@ -258,6 +260,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
             if row_type[j] == NONE:
                 pos[parent[j]] = -1
         rhs[r] = b * scale
+        used_type[i] = rt
         r += 1
         indptr[r] = cur
     return indptr, cols[:cur].copy(), vals[:cur].copy(), rhs, row_particle, dlink, counts

@@ -50,16 +50,18 @@ def dummy_values(is_dummy, parent, offset, face_normals, ustar, wall_vel, rho0, 
 
 
 @njit(cache=True)
-def free_slip_velocity(x, kind, vol, normal, u, nbr_ptr, nbr_idx, h, kernel, out):
+def free_slip_velocity(x, plain_wall, vol, kind, normal, u, nbr_ptr, nbr_idx, h, kernel, out):
     """Velocity a wall particle lends to interpolation (the PPE source): its own normal part
     (u_i . n) n, and the tangential part of the kernel average of the fluid velocity within 2h
-    (free slip), or no tangential part where no fluid is near. Non-wall rows are copied. With
+    (free slip), or no tangential part where no fluid is near, for particles with plain_wall set
+    (walls with one face normal; a corner's Neumann data use both faces, so it keeps its own
+    velocity). Other rows are copied. With
     the wall's own zero tangential velocity instead, the MLS fit of u* near the bed sees a shear
     layer of thickness h ending at the flow's toe, a spurious divergence there."""
     for i in range(x.shape[0]):
         out[i, 0] = u[i, 0]
         out[i, 1] = u[i, 1]
-        if kind[i] != 1:
+        if not plain_wall[i]:
             continue
         sx = 0.0
         sy = 0.0
