@@ -73,6 +73,13 @@ def plot_file(path, out_dir=None):
         names = [k for k in pr if k != "time"]
         if case == "dam_break" and tt.size > 1:
             files += _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt)
+        elif case == "sloshing" and tt.size > 1:
+            files += _sloshing_figures(f, info, rho0, g, out_dir, stem, plt)
+        elif case == "solitary_wave" and tt.size > 1:
+            from .plot_waves import solitary_figures
+            files += solitary_figures(f, info, rho0, g, out_dir, stem, plt)
+            files += _snapshot_panels(f, rho0, g, float(info["d"]), out_dir, stem, plt,
+                                      "solitary wave: pressure")
         elif tt.size > 1 and names:
             fig, ax = plt.subplots(figsize=(7, 3.5))
             for k in names:
@@ -87,8 +94,9 @@ def plot_file(path, out_dir=None):
     return files
 
 
-def _snapshot_panels(f, rho0, g, depth, out_dir, stem, plt, title, n_panels=6):
-    """Particles coloured by pressure at up to n_panels snapshot times."""
+def _snapshot_panels(f, rho0, g, depth, out_dir, stem, plt, title, n_panels=6, clip_to_walls=False):
+    """Particles coloured by pressure at up to n_panels snapshot times (clip_to_walls: the
+    axes show the walls' box only, so a few particles thrown far away do not shrink it)."""
     snaps = sorted(f["snapshots"], key=lambda k: f["snapshots"][k].attrs["time"])
     if len(snaps) < 2:
         return []
@@ -104,6 +112,11 @@ def _snapshot_panels(f, rho0, g, depth, out_dir, stem, plt, title, n_panels=6):
         sc = ax.scatter(x[fl, 0], x[fl, 1], c=p[fl] / (rho0 * g * depth), s=1.5, cmap="jet",
                         vmin=0.0, vmax=1.0, linewidths=0)
         ax.scatter(x[kind == 1, 0], x[kind == 1, 1], s=0.8, c="k")
+        if clip_to_walls and np.any(kind == 1):
+            xw = x[kind == 1]
+            pad = 0.03 * np.ptp(xw[:, 0])
+            ax.set_xlim(xw[:, 0].min() - pad, xw[:, 0].max() + pad)
+            ax.set_ylim(xw[:, 1].min() - pad, xw[:, 1].max() + pad)
         t = float(S.attrs["time"])
         ax.set_title(f"t = {t:.3f} s  (t sqrt(g/h) = {t / tscale:.2f})", fontsize=9)
         ax.set_aspect("equal")
@@ -179,4 +192,73 @@ def _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt):
     plt.close(fig)
     files.append(fn)
     files += _snapshot_panels(f, rho0, g, h, out_dir, stem, plt, f"dam break ({preset}): pressure")
+    return files
+
+
+def _sloshing_figures(f, info, rho0, g, out_dir, stem, plt):
+    """p1 against its still-water value and, with a gauge (preset faltinsen), the elevation
+    against the Faltinsen et al. (2000) record with the case's comparison figures."""
+    from . import refdata
+    from .cases.sloshing import FALTINSEN_DATA, faltinsen_comparison
+    pr = f["probes"]
+    t = pr["time"][...]
+    d = float(info["depth"])
+    T0 = float(info["period"])
+    y1 = float(info["probe_p1"][1])
+    preset = info.get("preset", "seed")
+    gauge = "eta" in pr
+    fig, axes = plt.subplots(2 if gauge else 1, 1, figsize=(9, 6.5 if gauge else 3.6),
+                             squeeze=False, sharex=True)
+    ax = axes[0, 0]
+    p1 = pr["p1"][...] / (rho0 * g * d)
+    ax.plot(t, p1, "b-", lw=0.6, label="ISPH_R p1")
+    ax.axhline((d - y1) / d, color="0.5", ls="--", lw=1, label="still water (d - y1)/d")
+    if np.isfinite(p1).any():      # spikes of a blown-up run would hide the signal: clip them
+        lo, hi = np.nanpercentile(p1, [0.5, 99.5])
+        pad = 0.2 * max(hi - lo, 0.1)
+        if np.nanmin(p1) < lo - pad or np.nanmax(p1) > hi + pad:
+            ax.set_ylim(lo - pad, hi + pad)
+            ax.text(0.01, 0.03, "clipped to the 0.5-99.5 % range", transform=ax.transAxes,
+                    fontsize=7, color="0.4")
+    ax.set_ylabel("p1 / (rho g d)")
+    ax.set_title(f"sloshing ({preset}, {info.get('frame', '')} frame): p1 on the left wall "
+                 f"{y1:g} m above the bed, ny = {info.get('ny', '?')}", fontsize=9)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    if gauge:
+        ax = axes[1, 0]
+        eta = pr["eta"][...]
+        x_g = float(info["probe_eta"][0])
+        ax.plot(t, eta, "b-", lw=1.0, label=f"ISPH_R eta, {x_g:g} m from the left wall")
+        ref = refdata.load(FALTINSEN_DATA)
+        if ref is not None:
+            ax.plot(ref[1][:, 0], ref[1][:, 1], "ko", ms=3, mfc="none",
+                    label="Faltinsen et al. (2000), digitised")
+            m = faltinsen_comparison(t, eta, pr["volume"][...], T0)
+            if "eta_compared_until_first_loss_s" in m:
+                ax.axvline(m["eta_compared_until_first_loss_s"], color="r", ls=":", lw=1.2,
+                           label="first fluid particle lost (comparison ends)")
+            if "eta_rms_ratio" in m:
+                ax.set_title(f"rms ratio {m['eta_rms_ratio']:.3f}, range ratio per period "
+                             f"(mean) {m['eta_range_ratio_mean']:.3f}, lag "
+                             f"{m['eta_phase_lag_T']:+.3f} T0, correlation "
+                             f"{m['eta_correlation']:.3f} (over {m['eta_compared_span_s'][0]:.2f}"
+                             f" - {m['eta_compared_span_s'][1]:.2f} s)", fontsize=9)
+            lim = 1.5 * np.abs(ref[1][:, 1]).max()
+            if np.nanmax(np.abs(eta)) > lim:
+                ax.set_ylim(-lim, lim)
+        for k in range(1, int(t[-1] / T0) + 1):
+            ax.axvline(k * T0, color="0.85", lw=0.8, zorder=-1)
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.set_ylabel("eta [m]")
+        ax.legend(fontsize=8, loc="lower left")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]  (grey lines: forcing periods)" if gauge else "t [s]")
+    fig.tight_layout()
+    fn = os.path.join(out_dir, f"{stem}_sloshing.png")
+    fig.savefig(fn, dpi=130)
+    plt.close(fig)
+    files = [fn]
+    files += _snapshot_panels(f, rho0, g, d, out_dir, stem, plt, f"sloshing ({preset}): pressure",
+                              clip_to_walls=True)
     return files

@@ -2,7 +2,7 @@
 pressure solve and stored as /probes/<name> (ctx: stepper.ProbeContext)."""
 import numpy as np
 
-from .kernels.probes import shepard_at
+from .kernels.probes import shepard_at, surface_height
 from .particles import FLUID
 
 
@@ -58,6 +58,32 @@ class ColumnHeight:
         ps = ctx.ps
         near = ctx.body & (np.abs(ps.x[:, 0] - self.x_wall) < 1.5 * ctx.dx)
         return float(ps.x[near, 1].max() - self.y_bed) if near.any() else 0.0
+
+
+class WaveGauge:
+    """Free-surface elevation eta = y_s - y_still at the horizontal position x (+ X(t) of the
+    motion law ``law`` when given: a gauge fixed to a moving tank, like MovingWallPressure).
+
+    y_s is the highest y on the vertical line through the gauge at which the kernel-summed
+    fluid fraction phi(y) = sum_j V_j W(|(x, y) - x_j|, h) of the main body (ctx.body: spray
+    and droplets do not count) falls through 1/2 (kernels.probes.surface_height, scanned in
+    steps of dx/4 and bisected to 1e-6 dx). phi is ~1 inside the fluid; by the kernel's
+    symmetry a fluid half-space gives exactly 1/2 on its face, so y_s is the top of the
+    particles' dx-by-dx cells (the top row + dx/2 on a lattice at rest), smoothed over 2h
+    along x rather than taken from a single particle. NaN where the line is dry. Only fluid
+    counts, so a gauge closer than ~2h to a wall, whose support is then cut by the wall, reads
+    low (sloshing gauge 0.05 m from the wall, still water: -0.002 dx at dx = 0.023 m, -0.17 dx
+    at dx = 0.05 m)."""
+
+    def __init__(self, x, y_still, law=None):
+        self.x, self.y_still, self.law = float(x), float(y_still), law
+
+    def __call__(self, ctx):
+        x = self.x + (self.law.state(ctx.time)[0][0] if self.law is not None else 0.0)
+        ps = ctx.ps
+        ys = surface_height(x, ps.x, ps.vol, ctx.body, ctx.h, ctx.kernel, 0.25 * ctx.dx,
+                            1e-6 * ctx.dx)
+        return float(ys - self.y_still)
 
 
 class FluidVolume:

@@ -2,14 +2,21 @@
 fluid particle outside the (moving) tank walls, no particle lost, finite probe pressure, the
 stage list of a moving tank. The sway amplitude is reduced to a0 = 0.01 m so that the run-up
 stays gentle: at the seed's 0.05 m the run is unstable after the first roof impacts (open issue).
-The inertial/tank-frame agreement is a benchmark figure, not a test tolerance."""
+The inertial/tank-frame agreement is a benchmark figure, not a test tolerance. Preset faltinsen:
+a short coarse run (invariants and the forcing's sign), the presets' values and overrides, and
+the comparison figures of the elevation record checked on the record itself."""
 import json
 
 import h5py
 import numpy as np
+import pytest
 
 from conftest import run_cli
+from isph_petsc import refdata
+from isph_petsc.cases import sloshing
+from isph_petsc.config import COMMON_PARAMS, parse_params
 from isph_petsc.motion import Sway
+from isph_petsc.runner import numerics_from
 
 
 def test_sloshing_runs_in_both_frames(tmp_path):
@@ -31,3 +38,86 @@ def test_sloshing_runs_in_both_frames(tmp_path):
                 fl = k == 0
                 assert x[fl, 0].min() > X and x[fl, 0].max() < X + 0.6
                 assert x[fl, 1].min() > 0.0 and x[fl, 1].max() < 0.3      # bed and roof
+
+
+def test_faltinsen_preset_short_run(tmp_path):
+    """Preset faltinsen, coarse (--ny 12, dx = 0.05 m), 0.4 s, and its figures: finite gauge
+    and pressure, the volume kept, no particle through the moving tank's walls or bed, and the
+    forcing's sign: the tank accelerates to the left from rest, so the elevation at the left
+    wall falls first (the record: -0.024 m at 0.36 s). The gauge, 0.05 m from the wall, reads
+    0.17 dx low in still water at this resolution (its kernel support reaches past the wall;
+    -0.002 dx at the default --ny 26), so eta is only checked for sign and size."""
+    law = Sway(0.032, 1.3, (-1.0, 0.0))
+    out = tmp_path / "faltinsen.h5"
+    p = run_cli(["run", "sloshing", "--preset", "faltinsen", "--ny", "12", "--t-end", "0.4",
+                 "--output", str(out), "--quiet"])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "faltinsen.summary.json").read_text())
+    assert s["solver"]["all_converged"] and s["metrics"]["volume_change_rel"] == 0.0
+    assert s["time_stepping"]["lost_particles"] == 0
+    with h5py.File(out) as f:
+        eta, t = f["probes/eta"][...], f["probes/time"][...]
+        assert np.isfinite(eta).all() and np.isfinite(f["probes/p1"][...]).all()
+        assert abs(eta[0]) < 0.5 * 0.05 and np.abs(eta).max() < 0.2
+        assert eta[-1] < eta[0] - 0.01 and t[-1] == pytest.approx(0.4)
+        for name in f["snapshots"]:
+            g = f["snapshots"][name]
+            x, k = g["position"][...], g["kind"][...]
+            X = law.state(g.attrs["time"])[0][0]
+            fl = k == 0
+            assert x[fl, 0].min() > X and x[fl, 0].max() < X + 1.73
+            assert x[fl, 1].min() > 0.0 and x[fl, 1].max() < 1.0
+    p = run_cli(["plot", str(out)])                 # p1 and eta against the record
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "faltinsen_sloshing.png").exists()
+
+
+def test_presets_and_overrides():
+    """The seed's values are the default; a preset fills only what the user did not give."""
+    def build(args):
+        prm = parse_params(tuple(COMMON_PARAMS) + sloshing.PARAMS, args, "sloshing")
+        return sloshing.build(prm, numerics_from(prm))
+    seed = build([]).info
+    assert (seed["preset"], seed["length"], seed["height"], seed["depth"], seed["a0"],
+            seed["period"], seed["ny"], seed["closed"]) == \
+        ("seed", 0.6, 0.3, 0.12, 0.05, 1.5, 20, True)
+    assert seed["probe_p1"][1] == pytest.approx(0.1, abs=1e-4)
+    sc = build(["--preset", "faltinsen"])
+    fal = sc.info
+    assert (fal["length"], fal["depth"], fal["a0"], fal["period"], fal["ny"], sc.t_end) == \
+        (1.73, 0.6, 0.032, 1.3, 26, 10.0)
+    assert fal["probe_p1"] == [0.0, 0.1] and fal["probe_eta"][0] == 0.05
+    assert set(sc.probes) == {"p1", "eta", "volume"}
+    ps = sc.particles
+    xf = ps.x[ps.kind == 0, 0]
+    gap = (xf.min(), 1.73 - xf.max())          # the fluid centred between the walls
+    assert gap[0] == pytest.approx(gap[1]) and abs(gap[0] / sc.dx - 1) < 0.25
+    over = build(["--preset", "faltinsen", "--length", "1.5", "--a0", "0.01", "--ny", "20",
+                  "--t-end", "1"])
+    assert (over.info["length"], over.info["a0"], over.info["ny"], over.info["depth"],
+            over.t_end) == (1.5, 0.01, 20, 0.6, 1.0)
+    assert build(["--preset", "faltinsen", "--dx", "0.02"]).info["ny"] == 30
+
+
+def test_faltinsen_metrics_on_the_record():
+    """The comparison's figures on the record itself, scaled and delayed."""
+    d = refdata.load(sloshing.FALTINSEN_DATA)
+    if d is None:
+        pytest.skip("shared data folder not found")
+    td, ed = d[1][:, 0], d[1][:, 1]
+    t = np.arange(0.0, 10.0, 0.002)
+    eta = np.interp(t, td, ed)
+    m = sloshing.faltinsen_metrics(t, eta, 1.3)
+    assert m["eta_rms_ratio"] == pytest.approx(1.0, abs=1e-3)
+    assert m["eta_phase_lag_T"] == pytest.approx(0.0, abs=0.002)
+    assert m["eta_correlation"] == pytest.approx(1.0, abs=1e-4)
+    assert np.allclose(m["eta_range_ratio_per_period"], 1.0, atol=1e-2)
+    m = sloshing.faltinsen_metrics(t, 1.2 * eta, 1.3)             # 20 % larger
+    assert m["eta_rms_ratio"] == pytest.approx(1.2, abs=1e-3)
+    assert np.allclose(m["eta_range_ratio_per_period"], 1.2, atol=1e-2)
+    assert m["eta_phase_lag_T"] == pytest.approx(0.0, abs=0.002)
+    m = sloshing.faltinsen_metrics(t + 0.13, eta, 1.3)            # 10 % of T late
+    assert m["eta_phase_lag_T"] == pytest.approx(0.1, abs=0.002)
+    m = sloshing.faltinsen_metrics(t + 0.2, 1.25 * eta, 1.3)
+    assert m["eta_acceptance"] == {"amplitude_rms_within_10pct": False,
+                                   "phase_within_10pct_T": False}
