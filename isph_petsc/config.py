@@ -76,6 +76,10 @@ COMMON_PARAMS = (
     Param("equilibrate", bool, True, "row equilibration before the KSP"),
     Param("centre", str, None, "centre term of the Rankine rows: the MLS-interpolated value or "
           "the nodal p_i (default: the case's)", choices=("mls", "nodal")),
+    Param("surface_mls", str, None, "MLS order of the inner rows within 2h of the free surface: "
+          "linear, or the same as --mls (default: the case's)", choices=("linear", "same")),
+    Param("waterline_dirichlet", bool, None, "wall particles at or above the water line (nearest "
+          "fluid particle on the free surface) get p = 0 (default: the case's)"),
     Param("courant", float, None, "adaptive dt <= courant dx/|u|max (default: the case's)",
           minimum=0.0, maximum=2.0),
     Param("dt", float, None, "fixed time step [s] instead of the adaptive one", minimum=0.0,

@@ -4,6 +4,7 @@ Glue between the ParticleSet and the numba kernels: classifies rows, sets the Ra
 R_i, computes wall Neumann data and dummy elimination values, assembles the equilibrated CSR
 rows and checks that every connected block has a Dirichlet row.
 """
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,12 +32,25 @@ class Numerics:
     mls: str = "quadratic"       # quadratic | linear | shepard | kernel
     equilibrate: bool = True     # row scaling before the KSP
     centre: str = "mls"          # centre term of inner rows: mls (interpolated) | nodal (p_i)
+    surface_linear: bool = False  # inner rows within 2h of the free surface: linear MLS at most
+    waterline_dirichlet: bool = False  # wall particles whose nearest fluid particle is on the
+    # free surface (at or above the water line) get p = 0 instead of a Neumann row
 
     def h(self, dx):
         return self.h_factor * dx
 
     def stencil_radius(self, dx):
         return SUPPORT * self.h(dx) + self.r_factor * R_CAP * dx
+
+
+def with_case_defaults(numerics, prm, **defaults):
+    """``numerics`` with a case's measured defaults for the choices the user left unset on
+    the command line (``prm[name] is None``): centre, n_theta, surface_linear (the parameter
+    surface_mls) and waterline_dirichlet."""
+    param = {"centre": "centre", "n_theta": "n_theta", "surface_linear": "surface_mls",
+             "waterline_dirichlet": "waterline_dirichlet"}
+    rep = {k: v for k, v in defaults.items() if prm.get(param[k]) is None}
+    return dataclasses.replace(numerics, **rep)
 
 
 @dataclass
@@ -65,10 +79,12 @@ def neighbours(ps, numerics, dx):
     return neighbor_csr(ps.x, numerics.stencil_radius(dx))
 
 
-def classify_rows(ps, nbr, h):
+def classify_rows(ps, nbr, h, waterline_dirichlet=False):
     """Reference (numpy) definition of the row kinds that ``rankine.classify_and_radius`` computes
     in one numba pass (tests compare the two). Row kind of each particle: dummies none, free-surface fluid Dirichlet, other fluid inner;
-    wall particles Neumann, or Dirichlet when dry (no fluid within 2h), or an interpolation row
+    wall particles Neumann, or Dirichlet when dry (no fluid within 2h) or, with
+    waterline_dirichlet, at the water line (the nearest fluid particle within 2h is on the free
+    surface), or an interpolation row
     when fewer than MIN_FLUID_NEIGHBOURS_NEUMANN fluid particles are near."""
     indptr, idx = nbr
     rt = np.full(len(ps), rankine.INNER, np.int8)
@@ -79,7 +95,16 @@ def classify_rows(ps, nbr, h):
         src = np.repeat(np.arange(len(ps)), np.diff(indptr))
         near = (ps.kind[idx] == FLUID) & (np.linalg.norm(ps.x[idx] - ps.x[src], axis=1) < SUPPORT * h)
         nfluid = np.bincount(src[near], minlength=len(ps))[walls]
-        rt[walls] = np.where(nfluid == 0, rankine.DIRICHLET,
+        # nearest fluid neighbour of each wall particle on the free surface: at the water line
+        dist = np.where(near, np.linalg.norm(ps.x[idx] - ps.x[src], axis=1), np.inf)
+        at_line = np.zeros(len(ps), bool)
+        for w in walls:
+            seg = slice(indptr[w], indptr[w + 1])
+            if np.isfinite(dist[seg]).any():
+                at_line[w] = ps.free_surface[idx[seg][np.argmin(dist[seg])]]
+        if not waterline_dirichlet:
+            at_line[:] = False
+        rt[walls] = np.where((nfluid == 0) | at_line[walls], rankine.DIRICHLET,
                              np.where(nfluid < MIN_FLUID_NEIGHBOURS_NEUMANN, rankine.INTERP, rankine.NEUMANN))
     return rt
 
@@ -112,12 +137,14 @@ def global_rows(row_type, n_owned, row_start=0):
 
 
 def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_star, dt, gamma,
-                             p_dirichlet=None, row_type=None, row_start=0, n_global=None):
+                             p_dirichlet=None, row_type=None, row_start=0, n_global=None,
+                             low_order=None):
     """The equilibrated pressure system at the particles' current positions.
 
     ustar: predicted velocity u* (n, 2) of every particle (dummies copy their parent's);
     wall_vel: wall velocity U^{n+1} (n, 2); rho_star: summation density (n,);
-    p_dirichlet: prescribed pressure of Dirichlet particles (default 0).
+    p_dirichlet: prescribed pressure of Dirichlet particles (default 0);
+    low_order: particles whose inner rows use linear MLS at most (default none).
     """
     h = numerics.h(dx)
     kern = KERNEL_IDS[numerics.kernel]
@@ -126,7 +153,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
     R = np.empty(len(ps))
     rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], h,
                                 numerics.r_factor, R_FLOOR * dx, numerics.r_factor * R_CAP * dx,
-                                MIN_FLUID_NEIGHBOURS_NEUMANN, rt, R)
+                                MIN_FLUID_NEIGHBOURS_NEUMANN, numerics.waterline_dirichlet, rt, R)
     if row_type is None:
         row_type = rt
     wall_rhs = np.zeros(len(ps))
@@ -142,7 +169,8 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
         indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
             ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dval, pD, R, ps.normal,
             wall_rhs, ustar, rho_star, nbr[0], nbr[1], h, kern, order, numerics.n_theta, gamma,
-            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type)
+            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type,
+            np.zeros(len(ps), np.bool_) if low_order is None else low_order)
         singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
         if not singular.any():
             break

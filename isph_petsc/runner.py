@@ -1,5 +1,6 @@
 """The run: builds the scene, owns the time loop, time-step control, output schedule, progress
 (step, t, dt, solver iterations, ETA; at most every 2 s) and the summary."""
+import dataclasses
 import json
 import os
 import sys
@@ -26,7 +27,9 @@ def spatial_order(x, cell):
 def numerics_from(params):
     return Numerics(kernel=params["kernel"], h_factor=params["h_factor"],
                     r_factor=params["r_factor"], n_theta=params["n_theta"] or 8, mls=params["mls"],
-                    equilibrate=params["equilibrate"], centre=params["centre"] or "mls")
+                    equilibrate=params["equilibrate"], centre=params["centre"] or "mls",
+                    surface_linear=params.get("surface_mls") == "linear",
+                    waterline_dirichlet=bool(params.get("waterline_dirichlet")))
 
 
 # common parameters that, when given, replace the scene attribute of the same name
@@ -126,6 +129,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
     solver = PressureSolver(comm, log=lambda m: print(m, file=sys.stderr))
     stepper = Stepper(scene, solver, timer)
     meta = {"case": case.NAME, "version": __version__, "parameters": params,
+            "numerics": dataclasses.asdict(scene.numerics),
             "petsc_options": " ".join(f"-{k} {v}".strip() for k, v in user_options().items()),
             "ranks": comm.getSize(), "n_fluid": ps.n_fluid, "n_wall": ps.n_wall,
             "n_dummy": ps.n_dummy, "dx": scene.dx, "rho0": scene.rho0,
@@ -233,6 +237,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None):
     its = [s.iterations for s in stats_all]
     summary = {
         "case": case.NAME, "version": __version__, "parameters": params,
+        "numerics": dataclasses.asdict(scene.numerics),
         "n_fluid": ps.n_fluid, "n_wall": ps.n_wall, "n_dummy": ps.n_dummy,
         "ranks": comm.getSize(), "steps": len(stats_all), "t_end": scene.t_end, "dx": scene.dx,
         "wall_time_s": None, "stage_times_s": None, "stages": stepper.stages,

@@ -26,6 +26,10 @@ class Scene:
     # moving walls: [(mask over global ids of the group's wall and dummy particles, law)], each
     # law a motion.* object with state(t) -> (X, U, A); None or [] = fixed walls
     wall_motion: Optional[list] = None
+    # a moving wall corner that slides over fixed walls (a piston over the bed): (corner gid,
+    # mask over gids of the fixed wall and dummy particles it may pass). Those it has passed
+    # (x < x_corner + dx/2) become dummies of the corner (stepper.Stepper.sweep)
+    sweep: Optional[tuple] = None
     # extra body force per unit mass f(t) -> (ax, ay) [m/s^2], added to gravity (a tank frame)
     body_force: Optional[Callable] = None
     snapshot_every: Optional[float] = None     # simulated time between snapshots [s]

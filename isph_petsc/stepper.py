@@ -84,6 +84,10 @@ class Stepper:
         self.wall_groups = [(np.asarray(mask, bool)[ps.gid] & ~self.fluid, law)
                             for mask, law in (scene.wall_motion or ())]
         self.x_wall0 = ps.x.copy()
+        self.sweep_corner_gid = None
+        if scene.sweep is not None:
+            self.sweep_corner_gid = int(scene.sweep[0])
+            self.sweepable = np.asarray(scene.sweep[1], bool)[ps.gid] & ~self.fluid
         self.last_system = None
         self.last_stats = None
         self.step_info = {}
@@ -116,6 +120,25 @@ class Stepper:
         return t1
 
     # ------------------------------------------------------------------ pieces
+    def sweep(self):
+        """Fixed wall and dummy particles that a moving corner (a piston's foot on the bed) has
+        passed, x < x_corner + dx/2, become dummies of that corner: p_d = p_c + (x_d - x_c).G_c
+        with the corner's two-face gradient, the offset updated as the corner moves. They
+        never return (a piston stroke is one-way). Without this, bed particles behind the
+        piston keep Neumann rows coupled to the fluid through the piston and the corner
+        pressure blows up (measured: 96 kPa against 2.5 kPa hydrostatic at t = 0.32 s)."""
+        ps = self.scene.particles
+        c = int(np.flatnonzero(ps.gid == self.sweep_corner_gid)[0])
+        xc = ps.x[c]
+        new = (self.sweepable & ~((ps.kind == DUMMY) & (ps.parent == c))
+               & (ps.x[:, 0] < xc[0] + 0.5 * self.scene.dx))
+        if new.any():
+            ps.kind[new] = DUMMY
+            ps.parent[new] = c
+            self.plain_walls[new] = False
+        hidden = self.sweepable & (ps.parent == c)
+        ps.offset[hidden] = ps.x[hidden] - xc
+
     def _density_and_surface(self, t, x_density=None):
         s, ps = self.scene, self.scene.particles
         summation_density(ps.x if x_density is None else x_density, ps.vol, s.rho0, self.nbr[0],
@@ -127,11 +150,11 @@ class Stepper:
             t = self._timed("free_surface", t)
         return t
 
-    def _solve(self, t, ustar, wall_vel, dt, gamma, where, rho_src=None):
+    def _solve(self, t, ustar, wall_vel, dt, gamma, where, rho_src=None, low_order=None):
         s, ps = self.scene, self.scene.particles
         system = assemble_pressure_system(ps, self.nbr, s.numerics, s.dx, s.rho0, ustar, wall_vel,
                                           self.rho_star if rho_src is None else rho_src, dt,
-                                          gamma=gamma)
+                                          gamma=gamma, low_order=low_order)
         t = self._timed("pressure_rows", t)
         x0 = ps.p[system.row_particle] if self.last_system is not None else None
         sol, stats = self.solver.solve(system.indptr, system.cols, system.vals, system.rhs,
@@ -166,6 +189,8 @@ class Stepper:
             self.plain_walls = self.plain_walls[keep]
             self.wall_groups = [(m[keep], law) for m, law in self.wall_groups]
             self.x_wall0 = self.x_wall0[keep]
+            if self.sweep_corner_gid is not None:
+                self.sweepable = self.sweepable[keep]
             self.rho_star = self.rho_star[keep]
             self.nbr = neighbours(ps, self.scene.numerics, self.scene.dx)
             if self.last_system is not None:      # per-particle diagnostics follow the particles
@@ -179,6 +204,8 @@ class Stepper:
         term is not used (gamma = 0): the hydrostatic field, whatever dt is."""
         s, ps = self.scene, self.scene.particles
         t = time.perf_counter()
+        if self.sweep_corner_gid is not None:
+            self.sweep()
         self.nbr = neighbours(ps, s.numerics, s.dx)
         t = self._timed("neighbours", t)
         t = self._density_and_surface(t)
@@ -220,6 +247,10 @@ class Stepper:
                 X, U, _ = law.state(time_now + dt)
                 ps.x[m] = self.x_wall0[m] + X
                 wall_vel[m] = U
+            if self.sweep_corner_gid is not None:
+                self.sweep()
+                d = ps.kind == DUMMY
+                ustar[d] = ustar[ps.parent[d]]
             t = self._timed("move_walls", t)
         self.nbr = neighbours(ps, s.numerics, s.dx)
         t = self._timed("neighbours", t)
@@ -248,8 +279,13 @@ class Stepper:
             ustar_src[d] = ustar_src[ps.parent[d]]
         else:
             ustar_src = ustar
+        # rows whose support the free surface truncates use linear MLS: quadratic fits there
+        # extrapolate with weights of both signs, the rows lose their diagonal dominance and a
+        # checkerboard pressure mode of tens of kPa grows under a crowded surface (measured,
+        # Faltinsen sloshing at ny 26: the first spike at 0.81 s with quadratic rows there)
         t = self._solve(t, ustar_src, wall_vel, dt, s.gamma,
-                        f"at step {step}, t = {time_now + dt:.6g} s, ", rho_src)
+                        f"at step {step}, t = {time_now + dt:.6g} s, ", rho_src,
+                        low_order=near if s.numerics.surface_linear else None)
         grad = np.zeros((len(ps), 2))
         nbad = np.zeros(1, np.int64)
         pg = np.maximum(ps.p, 0.0) if s.clamp_negative_pressure else ps.p

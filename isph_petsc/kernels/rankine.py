@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .mls import ORDER_SHEPARD, mls_point, mls_weights, prepare_candidates
+from .mls import ORDER_LINEAR, ORDER_SHEPARD, mls_point, mls_weights, prepare_candidates
 from .neighbors import insert_smallest
 from .sph import kernel_value
 
@@ -124,7 +124,7 @@ def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
 @njit(cache=True)
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
-                  gamma, rho0, dt, dx, equilibrate, nodal_centre, used_type):
+                  gamma, rho0, dt, dx, equilibrate, nodal_centre, used_type, low_order):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order.
 
@@ -134,7 +134,8 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     each order (ORDER_NONE = -9 at index 0); counts[19] the Neumann rows that fell back to
     INTERP because their moment matrix was singular; counts[18] the inner rows that became
     INTERP rows (diagonal ratio below MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind
-    actually assembled for particle i (row_type with those conversions).
+    actually assembled for particle i (row_type with those conversions). Inner rows with
+    low_order[i] set use linear MLS at most (rows next to the free surface).
     """
     n = x.shape[0]
     nrows = 0
@@ -200,7 +201,8 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
                 for s in range(nc):
                     acc[s] = 0.0
         if rt == INNER:
-            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M,
+            ord_i = min(order, ORDER_LINEAR) if low_order[i] else order
+            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, ord_i, ntheta, acc, F, M,
                              a, Mp, rel, qc, Qc, counts, nodal_centre)
             off = 0.0
             for s in range(1, nc):
@@ -268,13 +270,15 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
 
 @njit(cache=True)
 def classify_and_radius(x, kind, free_surface, nbr_ptr, nbr_idx, h, r_factor, r_min, r_max,
-                        min_fluid_neumann, row_type, R):
+                        min_fluid_neumann, waterline, row_type, R):
     """Row kind and Rankine radius of every particle in one pass over the neighbour lists.
 
     kind: 0 fluid, 1 wall, 2 dummy. Fluid: DIRICHLET if on the free surface, else INNER, with
     R_i = r_factor * (mean distance to its 6 nearest neighbours) clamped to [r_min, r_max] and to
-    the distance to the nearest wall particle. Wall: DIRICHLET when dry (no fluid within 2h),
-    INTERP with fewer than min_fluid_neumann fluid neighbours, else NEUMANN. Dummy: NONE."""
+    the distance to the nearest wall particle. Wall: DIRICHLET when dry (no fluid within 2h) or,
+    with ``waterline``, at the water line (its nearest fluid neighbour is a free-surface
+    particle), INTERP with
+    fewer than min_fluid_neumann fluid neighbours, else NEUMANN. Dummy: NONE."""
     best = np.empty(6)
     support2 = (2.0 * h) ** 2
     for i in range(x.shape[0]):
@@ -286,19 +290,29 @@ def classify_and_radius(x, kind, free_surface, nbr_ptr, nbr_idx, h, r_factor, r_
         nfl = 0
         m = 0
         dwall = np.inf
+        dfl = np.inf
+        nearest_free = False
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
             d2 = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
             if k == 1:
                 if kind[j] == 0 and d2 < support2:
                     nfl += 1
+                    if d2 < dfl:
+                        dfl = d2
+                        nearest_free = free_surface[j]
                 continue
             d = math.sqrt(d2)
             if kind[j] == 1 and d < dwall:
                 dwall = d
             m = insert_smallest(best, m, 6, d)
         if k == 1:
-            row_type[i] = DIRICHLET if nfl == 0 else (INTERP if nfl < min_fluid_neumann else NEUMANN)
+            # at or above the water line (its nearest fluid particle is on the free surface) a
+            # wall particle is in air: p = 0, like the surface itself
+            if nfl == 0 or (waterline and nearest_free):
+                row_type[i] = DIRICHLET
+            else:
+                row_type[i] = INTERP if nfl < min_fluid_neumann else NEUMANN
             continue
         row_type[i] = DIRICHLET if free_surface[i] else INNER
         acc = 0.0

@@ -25,7 +25,8 @@ def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamm
     u = np.zeros((m, 2)) if ustar is None else ustar(x)
     out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
                                 u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
-                                gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy())
+                                gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy(),
+                                np.zeros(m, bool))
     # rows whose whole stencil lies inside the cloud
     inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
     return x, R, out, inner
@@ -77,9 +78,17 @@ def test_fused_classification_matches_reference():
     ps = assemble_scene_particles([fl, rectangular_tank(1.0, 0.5, dx)])   # walls above the water: dry
     num = Numerics()
     nbr = neighbours(ps, num, dx)
-    rt, R = np.empty(len(ps), np.int8), np.empty(len(ps))
-    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], num.h(dx),
-                                num.r_factor, R_FLOOR * dx, num.r_factor * R_CAP * dx, 3, rt, R)
-    assert np.array_equal(rt, classify_rows(ps, nbr, num.h(dx)))
-    assert np.allclose(R, rankine_radius(ps, nbr, num, dx), rtol=1e-14, atol=0)
-    assert np.any(rt == rankine.DIRICHLET) and np.any(rt[ps.kind == 1] == rankine.DIRICHLET)
+    for waterline in (False, True):
+        rt, R = np.empty(len(ps), np.int8), np.empty(len(ps))
+        rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], num.h(dx),
+                                    num.r_factor, R_FLOOR * dx, num.r_factor * R_CAP * dx, 3,
+                                    waterline, rt, R)
+        assert np.array_equal(rt, classify_rows(ps, nbr, num.h(dx), waterline))
+        assert np.allclose(R, rankine_radius(ps, nbr, num, dx), rtol=1e-14, atol=0)
+        assert np.any(rt == rankine.DIRICHLET) and np.any(rt[ps.kind == 1] == rankine.DIRICHLET)
+        if waterline:     # the side-wall particles level with the top (surface) row are in air
+            side = (ps.kind == 1) & (np.abs(ps.x[:, 1] - 6 * dx) < 1e-9)
+            assert np.all(rt[side] == rankine.DIRICHLET)
+        else:
+            no_wl = rt.copy()
+    assert np.count_nonzero(rt != no_wl) > 0
