@@ -5,7 +5,7 @@ time and never import mpi4py or PETSc: the runner owns both.
 """
 import importlib
 
-CASE_MODULES = ("still_water", "dam_break", "sloshing")
+CASE_MODULES = ("still_water", "dam_break", "sloshing", "solitary_wave")
 
 
 def load(name):

@@ -24,3 +24,16 @@ def test_assembly_timing_quick(tmp_path):
     assert p.returncode == 0, p.stderr
     res = json.loads((tmp_path / "assembly_timing.json").read_text())
     assert res["rows"][0]["unknowns"] == 5151
+
+
+def test_moving_boundaries_quick(tmp_path):
+    """Two short runs (solitary-wave maker, Faltinsen tank) through the study script; every run
+    exits 0 and the table names each command."""
+    p = subprocess.run([sys.executable, "bench/moving_boundaries_study.py", "--quick", "--only",
+                        "solitary", "faltinsen", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    runs = json.loads((tmp_path / "moving_boundaries_quick.json").read_text())
+    assert len(runs) == 2 and all(r["returncode"] == 0 for r in runs)
+    md = (tmp_path / "moving_boundaries_quick.md").read_text()
+    assert "isph-petsc run solitary_wave" in md and "--preset faltinsen" in md

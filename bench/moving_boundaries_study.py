@@ -1,0 +1,150 @@
+"""Moving-boundary validation (issue 4 acceptance figures): sloshing (seed and Faltinsen) and
+solitary waves (seed and Grilli), run through the command line as a user would.
+
+Writes bench/results/moving_boundaries.json (every run's summary: metrics, time stepping, stage
+timings, wall time) and bench/results/moving_boundaries.md (the tables quoted in the README),
+and, per run, the case's own figures (``isph-petsc plot``) under bench/results/figures/ for the
+runs marked as published.
+
+    python bench/moving_boundaries_study.py                   # everything (hours on 2 cores)
+    python bench/moving_boundaries_study.py --only solitary grilli --jobs 2
+    python bench/moving_boundaries_study.py --quick           # short runs: a smoke check (~2 min)
+
+Groups (--only):
+  sloshing   seed case, --ny 20 30 40 50 (the seed's 20x100 ... 50x250), inertial frame, and
+             --ny 20 in the tank frame: frame agreement and resolution convergence of p1
+  faltinsen  Faltinsen et al. (2000) preset: elevation against the record
+  solitary   seed case, --ny 18 25 31 37 (fluid particles 8,704 ... 36,829 against the seed's
+             9,185 ... 36,760): generated amplitude and sech^2 fit before the slope, p1
+  grilli     Grilli et al. (1994) shoaling at --ny 20: peak elevations at the gauges
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "bench", "results")
+
+# (case, arguments, publish its figures, rough single-core minutes on this machine); the runs
+# are started longest first so that --jobs 2 keeps both cores busy to the end
+GROUPS = {
+    "sloshing": [("sloshing", ["--ny", str(n)], n == 20, m) for n, m in ((20, 5), (30, 10), (40, 20), (50, 35))]
+    + [("sloshing", ["--ny", "20", "--frame", "tank"], True, 5)],
+    "faltinsen": [("sloshing", ["--preset", "faltinsen"], True, 5)],
+    "solitary": [("solitary_wave", ["--ny", str(n)], n == 18, m) for n, m in ((18, 8), (25, 17), (31, 30), (37, 45))],
+    "grilli": [("solitary_wave", ["--preset", "grilli", "--ny", "20"], True, 25)],
+}
+QUICK = {
+    "sloshing": [("sloshing", ["--ny", "10", "--t-end", "0.5"], False, 0.3),
+                 ("sloshing", ["--ny", "10", "--t-end", "0.5", "--frame", "tank"], False, 0.3)],
+    "faltinsen": [("sloshing", ["--preset", "faltinsen", "--ny", "10", "--t-end", "0.5"], False, 0.3)],
+    "solitary": [("solitary_wave", ["--ny", "8", "--t-end", "0.8"], False, 0.3)],
+    "grilli": [("solitary_wave", ["--preset", "grilli", "--ny", "6", "--t-end", "0.8"], False, 0.3)],
+}
+
+
+def label(case, args):
+    return case + " " + " ".join(args)
+
+
+def run_one(job, workdir, figdir):
+    case, args, publish, _ = job
+    name = (case + "_" + "_".join(a.lstrip("-") for a in args)).replace(".", "p")
+    out = os.path.join(workdir, name + ".h5")
+    cmd = [sys.executable, "-m", "isph_petsc", "run", case, *args, "--output", out, "--quiet"]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    rec = {"case": case, "args": args, "command": "isph-petsc run " + label(case, args),
+           "returncode": p.returncode, "elapsed_s": time.perf_counter() - t0}
+    spath = os.path.splitext(out)[0] + ".summary.json"
+    if os.path.exists(spath):
+        rec["summary"] = json.load(open(spath))
+    if p.returncode != 0:
+        rec["error"] = p.stderr.strip().splitlines()[-3:]
+    elif publish and figdir:
+        q = subprocess.run([sys.executable, "-m", "isph_petsc", "plot", out, "--out", figdir],
+                           capture_output=True, text=True, cwd=ROOT)
+        rec["figures"] = [os.path.relpath(os.path.join(figdir, os.path.basename(s.strip())), ROOT)
+                          for s in q.stdout.splitlines() if s.strip().endswith(".png")]
+    print(f"{label(case, args)}: rc {p.returncode}, {rec['elapsed_s']:.0f} s", flush=True)
+    return rec
+
+
+def fmt(v, f="{:.3f}"):
+    return "-" if v is None else (f.format(v) if isinstance(v, (int, float)) else str(v))
+
+
+def tables(runs):
+    L = ["# Moving boundaries (issue 4)", "",
+         "Regenerate with `python bench/moving_boundaries_study.py` (groups: --only sloshing "
+         "faltinsen solitary grilli). Times are wall seconds on this 2-core machine, one core "
+         "per run; stage times from the run summary.", ""]
+    for r in runs:
+        s = r.get("summary", {})
+        m = s.get("metrics", {})
+        ts = s.get("time_stepping", {})
+        L += [f"## `{r['command']}`", "",
+              f"- exit code {r['returncode']}, wall {fmt(s.get('wall_time_s'), '{:.0f}')} s, steps "
+              f"{s.get('steps', '-')}, fluid particles {s.get('n_fluid', '-')}, lost "
+              f"{ts.get('lost_particles', '-')}, density error rms mean/max "
+              f"{fmt(ts.get('density_error_rms_mean'))}/{fmt(ts.get('density_error_rms_max'))}, "
+              f"u_max over the run {fmt(ts.get('u_max'), '{:.2f}')} m/s"]
+        if "error" in r:
+            L.append(f"- error: {' '.join(r['error'])}")
+        flat = {k: v for k, v in m.items() if not isinstance(v, (dict, list))}
+        if flat:
+            L.append("- metrics: " + ", ".join(f"{k} = {fmt(v, '{:.4g}')}" for k, v in flat.items()))
+        for k, v in m.items():
+            if isinstance(v, dict):
+                L.append(f"- {k}: " + json.dumps(v, default=lambda x: round(x, 4))[:1500])
+        st = s.get("stage_times_s", {})
+        if st:
+            tot = sum(st.values())
+            L.append("- stages: " + ", ".join(f"{k} {v:.1f} s ({100 * v / tot:.0f}%)"
+                                              for k, v in sorted(st.items(), key=lambda kv: -kv[1])))
+        for fpath in r.get("figures", []):
+            L.append(f"- figure: {fpath}")
+        L.append("")
+    return "\n".join(L)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="+", choices=sorted(GROUPS), default=sorted(GROUPS))
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--skip", nargs="*", default=[], help="runs to leave out, by their label, "
+                    "e.g. 'solitary_wave --ny 31'")
+    ap.add_argument("--out", default=OUT, help="directory for the JSON/markdown (default bench/results)")
+    a = ap.parse_args(argv)
+    table = QUICK if a.quick else GROUPS
+    jobs = [j for g in a.only for j in table[g] if not a.skip or label(j[0], j[1]) not in a.skip]
+    jobs.sort(key=lambda j: -j[3])
+    os.makedirs(a.out, exist_ok=True)
+    figdir = os.path.join(a.out, "figures")
+    os.makedirs(figdir, exist_ok=True)
+    work = tempfile.mkdtemp(prefix="isph_mb_")
+    try:
+        with ThreadPoolExecutor(max_workers=a.jobs) as ex:
+            runs = list(ex.map(lambda j: run_one(j, work, figdir), jobs))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    stem = "moving_boundaries_quick" if a.quick else "moving_boundaries"
+    keep = [{k: v for k, v in r.items()} for r in runs]
+    with open(os.path.join(a.out, stem + ".json"), "w") as f:
+        json.dump(keep, f, indent=1, default=float)
+    md = tables(runs)
+    with open(os.path.join(a.out, stem + ".md"), "w") as f:
+        f.write(md)
+    print(md)
+    return 0 if all(r["returncode"] == 0 for r in runs) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

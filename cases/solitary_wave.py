@@ -1,0 +1,295 @@
+"""Solitary wave from a piston wave maker, shoaling and slamming on a plane beach (Zheng et al.
+2017, Sec. 6.3; isph_r_method.md 6).
+
+A piston at the left end (x = 0 at rest) follows Goring's first-order law (motion.GoringPiston)
+for a solitary wave of amplitude a in still water of depth d; the bed is flat up to the toe of a
+plane slope that rises at the right end of the tank. Walls at any angle come from
+geometry.polygon_walls (normals and dummy layers per face, bisector normals at the concave toe
+and at the top corner). The piston's wall row and dummies move rigidly with the law and carry
+its velocity into the Neumann condition.
+
+Presets (explicit --a --d --length --slope ... override a preset's values):
+  seed    the seed's tank: slope height h = 1 m, a/h = 0.15, d/h = 0.25, length 10 h, slope
+          15 degrees ending at the tank's right end; p1 on the slope at h1/h = 0.05 above the
+          bed. Gauges g1-g3 on the flat part (x = 2, 4, 5.5 m) for the generated wave.
+  grilli  Grilli et al. (1994): d = h0 = 0.44 m, H/h0 = 0.2, slope 1:34.7 with its toe 20 h0
+          from the piston, ending in a vertical wall where the depth is 0.2 h0 (beyond the last
+          gauge); gauges g0 (5 h0 before the toe) and g1, g3, g5, g7, g9 on the slope at the
+          paper's x/h0 from the toe, compared with ../shared/data (phase aligned at g0).
+Resolution: --ny particles over the depth d (dx = d / ny). Fluid particles fill the lattice
+(i dx, j dx), j = 1..ny, at least 0.7 dx inside the walls, so the still surface is at
+d + dx/2 (the particles' cells) and the gauges report eta above it.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from isph_petsc import refdata
+from isph_petsc.config import ConfigError, Param
+from isph_petsc.geometry import assemble_scene_particles, polygon_walls, polyline_signed_distance
+from isph_petsc.motion import GoringPiston
+from isph_petsc.particles import FLUID, WALL, ParticleSet
+from isph_petsc.pressure_system import with_case_defaults
+from isph_petsc.probes import FluidVolume, WallPressure, WaveGauge
+from isph_petsc.scene import Scene
+
+NAME = "solitary_wave"
+DESCRIPTION = ("piston-generated solitary wave on a plane beach (seed Sec. 6.3: a/h = 0.15, "
+               "d/h = 0.25, 15-degree slope; grilli: shoaling on 1:34.7 against gauges)")
+GRILLI_GAUGES = {"g1": 20.96, "g3": 22.55, "g5": 23.68, "g7": 24.68, "g9": 25.91}   # x/h0 from toe
+GRILLI_T_START = {"g1": 37.0, "g3": 37.5, "g5": 39.35, "g7": 41.333, "g9": 41.7}    # mask (data README)
+PRESETS = {
+    # h: slope height (the seed's length scale); lengths in m
+    "seed": {"h": 1.0, "a": 0.15, "d": 0.25, "length": 10.0, "slope_deg": 15.0, "toe": None,
+             "ny": 18, "t_star_end": 25.0, "dt_star": 0.008,
+             "gauges": {"g1": 2.0, "g2": 4.0, "g3": 5.5}},
+    # the beach ends in a vertical wall where the depth is 0.2 h0, 1.85 h0 beyond g9 (depth
+    # 0.253 h0): over a 1:34.7 slope the shoreline wedge is thinner than 2 dx for 70 dx, and its
+    # particles were measured to run away at 10-25 m/s before the wave arrives
+    "grilli": {"h": 0.8 * 0.44, "a": 0.088, "d": 0.44, "length": None,
+               "slope_deg": math.degrees(math.atan(1.0 / 34.7)), "toe": 20.0 * 0.44,
+               "ny": 12, "t_star_end": 58.0, "dt_star": 0.016, "gauges": None},
+}
+SHIFTING = 2.0
+GAMMA = 0.05
+FLUID_WALL_GAP = 0.7     # fluid lattice points closer than this many dx to a wall are left out
+
+PARAMS = (
+    Param("preset", str, "seed", "seed (15-degree beach, p1 on the slope) or grilli (1:34.7 "
+          "shoaling against gauges)", choices=("seed", "grilli")),
+    Param("ny", int, None, "particles over the still-water depth d (default 18 seed, 12 grilli)",
+          minimum=4, min_inclusive=True, maximum=400),
+    Param("a", float, None, "solitary-wave amplitude [m]", minimum=0.0, unit=" m"),
+    Param("d", float, None, "still-water depth [m]", minimum=0.0, unit=" m"),
+    Param("length", float, None, "tank length from the piston to the end of the slope [m]",
+          minimum=0.0, unit=" m"),
+    Param("slope_deg", float, None, "beach slope [degrees]", minimum=0.5, maximum=60.0),
+    Param("dt_star", float, None, "fixed dt sqrt(g/h) (seed: h the slope height, default 0.008, "
+          "the seed's; grilli: h0 = d, default 0.016, a Courant number of 0.3 on the celerity)",
+          minimum=0.0),
+    Param("rho0", float, 1000.0, "density [kg/m^3]", minimum=0.0),
+    Param("g", float, 9.81, "gravity [m/s^2]", minimum=0.0),
+)
+
+
+def _pick(prm, pre, name):
+    return prm[name] if prm.get(name) is not None else pre[name]
+
+
+def _outward_normals(v):
+    t = np.diff(v, axis=0)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    return np.column_stack([t[:, 1], -t[:, 0]])       # fluid on the left of travel
+
+
+def build(prm, numerics):
+    pre = PRESETS[prm["preset"]]
+    # as the sloshing case (measured there): nodal centre, 4 circle points, linear MLS next to
+    # the free surface
+    numerics = with_case_defaults(numerics, prm, centre="nodal", surface_linear=True)
+    if prm["n_theta"] is None and numerics.centre == "nodal":
+        numerics = dataclasses.replace(numerics, n_theta=4)
+    a, d = _pick(prm, pre, "a"), _pick(prm, pre, "d")
+    alpha = math.radians(_pick(prm, pre, "slope_deg"))
+    g, rho0 = prm["g"], prm["rho0"]
+    if a >= 0.78 * d:
+        raise ConfigError(f"--a {a:g} m: a solitary wave of amplitude a/d = {a / d:.2f} breaks "
+                          f"before it forms (a/d must be below 0.78); lower --a or raise --d")
+    # slope height: the seed's h; for grilli 1.2 d (the beach continues above the shoreline)
+    h_slope = pre["h"] * (d / pre["d"]) if prm["d"] is not None else pre["h"]
+    run = h_slope / math.tan(alpha)
+    if pre["toe"] is not None:
+        toe = pre["toe"] * d / pre["d"]
+        length = toe + run if prm["length"] is None else prm["length"]
+        toe = length - run
+    else:
+        length = _pick(prm, pre, "length")
+        toe = length - run
+    law = GoringPiston(a, d, g)
+    if toe < law.stroke + 4 * d:
+        raise ConfigError(f"--length {length:g} m: the flat part before the slope ({toe:.3g} m) "
+                          f"must exceed the piston stroke {law.stroke:.3g} m plus 4 d; make the "
+                          "tank longer or the slope steeper")
+    ny = prm["ny"] if prm["ny"] is not None else pre["ny"]
+    dx = d / ny
+    if prm["dx"] is not None and abs(prm["dx"] - dx) > 1e-9 * dx:
+        raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {ny} (depth {d:g} m gives dx = "
+                          f"{dx:g} m); give one of them")
+    top = max(h_slope + max(0.25 * h_slope, 2 * a), d + 4 * a)   # wall above the slope's top
+    piston_top = 2.5 * d
+    # fixed walls: bed from behind the piston, slope, wall above the slope's top
+    verts = np.array([[-3 * dx, 0.0], [toe, 0.0], [length, h_slope], [length, top]])
+    fixed = polygon_walls(verts, dx, n_dummy=3, rho0=rho0, fluid_side="left",
+                          fluid_point=(0.5 * toe, 0.5 * d))
+    # the piston: a vertical row down to the bed, its foot (x_p, 0) a corner with the piston
+    # and bed face normals; the bed particles it passes become the foot's dummies (Scene.sweep)
+    piston = polygon_walls(np.array([[0.0, piston_top], [0.0, 0.0]]), dx, n_dummy=3, rho0=rho0,
+                           fluid_side="left", fluid_point=(0.5 * toe, 0.5 * d))
+    foot = int(np.flatnonzero((piston.kind == WALL) & (np.abs(piston.x[:, 1]) < 1e-12))[0])
+    piston.face_normals[foot] = [[-1.0, 0.0], [0.0, -1.0]]
+    piston.normal[foot] = [-math.sqrt(0.5), -math.sqrt(0.5)]
+    piston = piston.take(np.flatnonzero(piston.parent != foot))   # the bed's particles replace them
+    # fluid: the lattice below the still level, inside the walls
+    nx = int(math.ceil(length / dx))
+    i, j = np.meshgrid(np.arange(1, nx + 1), np.arange(1, ny + 1), indexing="xy")
+    pts = np.column_stack([i.ravel() * dx, j.ravel() * dx])
+    sd = polyline_signed_distance(pts, verts, _outward_normals(verts))
+    pts = pts[sd < -FLUID_WALL_GAP * dx]
+    n = pts.shape[0]
+    fluid = ParticleSet(x=pts, kind=np.full(n, FLUID, np.int8), vol=np.full(n, dx * dx),
+                        gid=np.zeros(n, np.int64), rho=np.full(n, rho0))
+    ps = assemble_scene_particles([fluid, piston, fixed])
+    moving = np.zeros(len(ps), bool)
+    moving[n:n + len(piston)] = True
+    swept = np.zeros(len(ps), bool)
+    swept[n + len(piston):] = fixed.x[:, 0] < law.stroke + 4 * dx
+    y_still = d + 0.5 * dx
+    probes = {}
+    h1 = 0.05 * h_slope
+    probes["p1"] = WallPressure(toe + h1 / math.tan(alpha), h1)
+    gauges = pre["gauges"]
+    if gauges is None:      # grilli: positions from the paper, relative to the toe, in h0 = d
+        gauges = {"g0": toe - 5.0 * d}
+        gauges.update({k: toe + v * d for k, v in GRILLI_GAUGES.items()})
+    else:
+        gauges = {k: v * d / pre["d"] for k, v in gauges.items()}
+    for k, xg in gauges.items():
+        probes[k] = WaveGauge(xg, y_still)
+    probes["volume"] = FluidVolume()
+    # time scale: the seed's t sqrt(g/h) with its slope height h; grilli's t sqrt(g/h0)
+    tscale = math.sqrt((h_slope if prm["preset"] == "seed" else d) / g)
+    t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
+    fixed_dt = _pick(prm, pre, "dt_star") * tscale
+    info = {"preset": prm["preset"], "a": a, "d": d, "length": length, "toe": toe,
+            "slope_deg": math.degrees(alpha), "slope_height": h_slope, "tank_top": top,
+            "ny": ny, "probe_p1": [toe + h1 / math.tan(alpha), h1], "gauges": gauges,
+            "still_level": y_still, "piston_stroke": law.stroke, "piston_k": law.k,
+            "celerity": law.c, "depth": d, "n_fluid_lattice": n}
+    scene = Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
+                  t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, shifting=SHIFTING,
+                  gamma=GAMMA, snapshot_every=t_end / 50.0 if t_end > 0 else None,
+                  domain=(-4 * dx, length + 4 * dx, -4 * dx, 3.0 * top), probes=probes,
+                  info=info)
+    scene.wall_motion = [(moving, law)]
+    scene.sweep = (n + foot, swept)
+
+    def metrics(ps, hist):
+        return solitary_metrics(hist, prm["preset"], a, d, law, gauges, toe, g)
+
+    scene.metrics = metrics
+    return scene
+
+
+def sech2_fit(t, eta):
+    """Least-squares fit eta ~ A sech^2(K (t - t0)) over the samples above 10 % of the peak
+    around the peak: (A, K, t0, rms residual), or None with too few samples."""
+    ok = np.isfinite(eta)
+    t, eta = t[ok], eta[ok]
+    if t.size < 8:
+        return None
+    k0 = int(np.argmax(eta))
+    A0 = eta[k0]
+    if A0 <= 0:
+        return None
+    lo = k0
+    while lo > 0 and eta[lo - 1] > 0.1 * A0:
+        lo -= 1
+    hi = k0
+    while hi < eta.size - 1 and eta[hi + 1] > 0.1 * A0:
+        hi += 1
+    tt, ee = t[lo:hi + 1], eta[lo:hi + 1]
+    if tt.size < 6:
+        return None
+    from scipy.optimize import curve_fit
+    half = tt[ee > 0.5 * A0]
+    K0 = 1.76 / max(half[-1] - half[0], 1e-9) if half.size > 1 else 1.0
+    f = lambda x, A, K, t0: A / np.cosh(K * (x - t0)) ** 2
+    try:
+        (A, K, t0), _ = curve_fit(f, tt, ee, p0=(A0, K0, t[k0]), maxfev=5000)
+    except RuntimeError:
+        return None
+    res = float(np.sqrt(np.mean((f(tt, A, K, t0) - ee) ** 2)))
+    return float(A), float(abs(K)), float(t0), res
+
+
+def solitary_metrics(hist, preset, a, d, law, gauges, toe, g):
+    t = hist["time"]
+    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
+           if len(t) else 0.0}
+    if len(t) < 10:
+        return out
+    p1 = hist["p1"]
+    out["p1_max_over_rho_g_d"] = float(np.nanmax(p1) / (1000.0 * g * d)) if np.isfinite(p1).any() else 0.0
+    per = {}
+    for k, xg in gauges.items():
+        eta = hist[k]
+        if not np.isfinite(eta).any():
+            continue
+        # the incident wave only: until 3/(k c) after Goring's crest would pass (sech^2(3) = 0.01),
+        # before the wave reflected from the beach comes back
+        if xg < toe:
+            win = t <= (xg + law.lam) / law.c + 3.0 / (law.k * law.c)
+        else:
+            win = np.ones(t.shape, bool)
+        if not np.isfinite(eta[win]).any():
+            continue
+        tw, ew = t[win], eta[win]
+        r = {"x": float(xg), "eta_max_over_a": float(np.nanmax(ew) / a),
+             "t_peak": float(tw[int(np.nanargmax(ew))]),
+             "t_peak_theory": float((xg + law.lam) / law.c)}
+        if xg < toe:
+            fit = sech2_fit(tw, ew)
+            if fit is not None:
+                A, K, t0, res = fit
+                # theory: eta(x, t) = a sech^2(k (x - c t)) -> K = k c in time
+                r.update({"fit_amplitude_over_a": A / a, "fit_K_over_kc": K / (law.k * law.c),
+                          "fit_rms_residual_over_a": res / a})
+        per[k] = r
+    out["gauges"] = per
+    if preset == "seed":
+        flat = [v for k, v in per.items() if gauges[k] < toe]
+        if flat:
+            out["amplitude_error_max_rel"] = float(max(abs(v["eta_max_over_a"] - 1.0) for v in flat))
+    if preset == "grilli":
+        out.update(grilli_comparison(t, hist, d, g, per))
+    return out
+
+
+def grilli_comparison(t, hist, h0, g, per):
+    """Peak eta/h0 per gauge against Grilli et al. (1994), the model's time shifted so that its
+    g0 peak falls on the record's g0 peak."""
+    d0 = refdata.load("grilli1994_solitary_shoaling_1to35_gauge0.csv")
+    d1 = refdata.load("grilli1994_solitary_shoaling_1to35_gauges1to9.csv")
+    if d0 is None or d1 is None or "g0" not in per:
+        return {}
+    ts = np.asarray(t) / math.sqrt(h0 / g)
+    t0_data = float(d0[1][np.argmax(d0[1][:, 1]), 0])
+    shift = t0_data - per["g0"]["t_peak"] / math.sqrt(h0 / g)
+    out = {"grilli_time_shift_t_star": shift,
+           "grilli_g0_peak_data": float(d0[1][:, 1].max()),
+           "grilli_g0_peak_model": float(np.nanmax(hist["g0"]) / h0)}
+    cols = d1[0]
+    errs = {}
+    for k, t_start in GRILLI_T_START.items():
+        col = cols.index(f"eta_over_h0_{k}")
+        td, ed = d1[1][:, 0], d1[1][:, col]
+        m = td >= t_start
+        if not m.any() or k not in hist:
+            continue
+        peak_d = float(ed[m].max())
+        tpk_d = float(td[m][np.argmax(ed[m])])
+        # the model's peak within 4 of the record's (aligned) peak time: the incident crest, not
+        # a later reflection from the end wall
+        win = np.abs(ts + shift - tpk_d) <= 4.0
+        eta = np.where(win, hist[k] / h0, np.nan)
+        if not np.isfinite(eta).any():
+            continue
+        peak_m = float(np.nanmax(eta))
+        tpk_m = float(ts[int(np.nanargmax(eta))] + shift)
+        errs[k] = {"peak_data": peak_d, "peak_model": peak_m, "peak_rel_err": peak_m / peak_d - 1.0,
+                   "t_peak_data": tpk_d, "t_peak_model": tpk_m}
+    out["grilli_gauges"] = errs
+    if errs:
+        out["grilli_peak_err_max_rel"] = float(max(abs(v["peak_rel_err"]) for v in errs.values()))
+    return out

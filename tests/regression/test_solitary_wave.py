@@ -1,0 +1,50 @@
+"""A short wave-maker run of the solitary-wave case (seed Sec. 6.3, coarse): physical
+invariants only. Over the first 1.2 s the Goring piston pushes most of its stroke, so the run
+exercises a moving wall group, the fixed bed, the 15-degree slope and its toe. Checked: no fluid
+particle behind the piston or on the wall side of the bed/slope (a particle may come closer
+than the wall guard's dx/2 only within one step, so the bound is the wall line itself), no
+particle lost, the fluid volume unchanged, finite gauges and p1, and the piston where its law
+puts it. The wave's amplitude and shape are benchmark figures (bench/solitary_study.py)."""
+import json
+
+import h5py
+import numpy as np
+
+from conftest import run_cli
+from isph_petsc.geometry import polyline_signed_distance
+from isph_petsc.motion import GoringPiston
+
+
+def test_wave_maker_invariants(tmp_path):
+    out = tmp_path / "sw.h5"
+    p = run_cli(["run", "solitary_wave", "--ny", "8", "--t-end", "1.2", "--output", str(out),
+                 "--quiet"])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "sw.summary.json").read_text())
+    assert "move_walls" in s["stages"]
+    assert s["solver"]["all_converged"]
+    assert s["metrics"]["volume_change_rel"] == 0.0
+    with h5py.File(out) as f:
+        info = json.loads(f["meta"].attrs["info"])
+        for name in ("g1", "g2", "g3", "p1"):
+            assert np.isfinite(f["probes"][name][...]).all(), name
+        d, a = info["d"], info["a"]
+        law = GoringPiston(a, d)
+        toe, L, hs, top = info["toe"], info["length"], info["slope_height"], info["tank_top"]
+        dx = f["meta"].attrs["dx"]
+        verts = np.array([[-3 * dx, 0.0], [toe, 0.0], [L, hs], [L, top]])
+        t_ = np.diff(verts, axis=0)
+        t_ /= np.linalg.norm(t_, axis=1)[:, None]
+        normals = np.column_stack([t_[:, 1], -t_[:, 0]])
+        for name in f["snapshots"]:
+            g = f["snapshots"][name]
+            x, k = g["position"][...], g["kind"][...]
+            fl = k == 0
+            xp = law.position(g.attrs["time"])
+            assert x[fl, 0].min() > xp, f"fluid behind the piston at t = {g.attrs['time']}"
+            assert polyline_signed_distance(x[fl], verts, normals).max() < 0.0
+        # the piston's wall row sits where its law puts it at the last snapshot
+        last = f["snapshots"][sorted(f["snapshots"])[-1]]
+        x, k = last["position"][...], last["kind"][...]
+        piston = (k == 1) & (x[:, 1] > 0.25 * dx) & (np.abs(x[:, 0] - law.position(last.attrs["time"])) < 1e-9)
+        assert piston.sum() >= int(2.5 * d / dx) - 1
