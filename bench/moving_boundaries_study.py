@@ -26,7 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
@@ -130,19 +130,25 @@ def main(argv=None):
     figdir = os.path.join(a.out, "figures")
     os.makedirs(figdir, exist_ok=True)
     work = tempfile.mkdtemp(prefix="isph_mb_")
+    stem = "moving_boundaries_quick" if a.quick else "moving_boundaries"
+    runs = []
+
+    def write():          # after every finished run, so a long study can be read as it goes
+        order = {label(j[0], j[1]): k for k, j in enumerate(jobs)}
+        done = sorted(runs, key=lambda r: order[label(r["case"], r["args"])])
+        with open(os.path.join(a.out, stem + ".json"), "w") as f:
+            json.dump(done, f, indent=1, default=float)
+        with open(os.path.join(a.out, stem + ".md"), "w") as f:
+            f.write(tables(done))
+        return done
     try:
         with ThreadPoolExecutor(max_workers=a.jobs) as ex:
-            runs = list(ex.map(lambda j: run_one(j, work, figdir), jobs))
+            for fut in as_completed([ex.submit(run_one, j, work, figdir) for j in jobs]):
+                runs.append(fut.result())
+                write()
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    stem = "moving_boundaries_quick" if a.quick else "moving_boundaries"
-    keep = [{k: v for k, v in r.items()} for r in runs]
-    with open(os.path.join(a.out, stem + ".json"), "w") as f:
-        json.dump(keep, f, indent=1, default=float)
-    md = tables(runs)
-    with open(os.path.join(a.out, stem + ".md"), "w") as f:
-        f.write(md)
-    print(md)
+    print(tables(write()))
     return 0 if all(r["returncode"] == 0 for r in runs) else 1
 
 
