@@ -28,6 +28,8 @@ import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
+import numpy as np
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
 
@@ -53,31 +55,96 @@ def label(case, args):
     return case + " " + " ".join(args)
 
 
-def run_one(job, workdir, figdir):
+def file_stem(case, args):
+    return (case + "_" + "_".join(a.lstrip("-") for a in args)).replace(".", "p")
+
+
+def read_probes(path):
+    """Probe histories of an output file (kept in memory for the comparisons, not in the JSON)."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        return {k: f["probes"][k][...] for k in f["probes"]}
+
+
+def run_one(job, workdir, figdir, existing=None):
     case, args, publish, _ = job
-    name = (case + "_" + "_".join(a.lstrip("-") for a in args)).replace(".", "p")
-    out = os.path.join(workdir, name + ".h5")
-    cmd = [sys.executable, "-m", "isph_petsc", "run", case, *args, "--output", out, "--quiet"]
+    name = file_stem(case, args)
+    out = os.path.join(existing or workdir, name + ".h5")
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if existing:        # --from-dir: the outputs of an earlier study, not run again
+        rc, err = (0, "") if os.path.exists(out) else (1, "no output " + out)
+    else:
+        cmd = [sys.executable, "-m", "isph_petsc", "run", case, *args, "--output", out, "--quiet"]
+        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        rc, err = p.returncode, p.stderr
     rec = {"case": case, "args": args, "command": "isph-petsc run " + label(case, args),
-           "returncode": p.returncode, "elapsed_s": time.perf_counter() - t0}
+           "returncode": rc, "elapsed_s": time.perf_counter() - t0}
     spath = os.path.splitext(out)[0] + ".summary.json"
     if os.path.exists(spath):
         rec["summary"] = json.load(open(spath))
-    if p.returncode != 0:
-        rec["error"] = p.stderr.strip().splitlines()[-3:]
+    if os.path.exists(out):
+        rec["_hist"] = read_probes(out)
+    if rc != 0:
+        rec["error"] = err.strip().splitlines()[-3:]
     elif publish and figdir:
         q = subprocess.run([sys.executable, "-m", "isph_petsc", "plot", out, "--out", figdir],
                            capture_output=True, text=True, cwd=ROOT)
         rec["figures"] = [os.path.relpath(os.path.join(figdir, os.path.basename(s.strip())), ROOT)
                           for s in q.stdout.splitlines() if s.strip().endswith(".png")]
-    print(f"{label(case, args)}: rc {p.returncode}, {rec['elapsed_s']:.0f} s", flush=True)
+    print(f"{label(case, args)}: rc {rc}, {rec['elapsed_s']:.0f} s", flush=True)
     return rec
 
 
 def fmt(v, f="{:.3f}"):
     return "-" if v is None else (f.format(v) if isinstance(v, (int, float)) else str(v))
+
+
+def _series(r, name):
+    h = r.get("_hist")
+    return None if h is None or name not in h else (np.asarray(h["time"]), np.asarray(h[name]))
+
+
+def comparisons(runs):
+    """Cross-run figures: sloshing frame agreement (inertial vs tank, same ny) and resolution
+    convergence of p1 (rms difference of p1/(rho g d) between successive ny over 1.5-7 s, after
+    start-up; the fixed dt gives the same sample times), and the solitary wave's gauge peaks
+    per resolution."""
+    out = {}
+    rho_g_d = 1000.0 * 9.81 * 0.12
+    slosh = {}
+    for r in runs:
+        if r["case"] == "sloshing" and "--preset" not in r["args"] and "_hist" in r:
+            frame = "tank" if "tank" in r["args"] else "inertial"
+            ny = int(r["args"][r["args"].index("--ny") + 1])
+            slosh[(frame, ny)] = r
+
+    def diff(ra, rb, t0=1.5):
+        ta, pa = _series(ra, "p1")
+        tb, pb = _series(rb, "p1")
+        n = min(ta.size, tb.size)
+        if n < 10 or not np.allclose(ta[:n], tb[:n], rtol=1e-9, atol=1e-12):
+            return None
+        m = ta[:n] >= t0
+        da, db = pa[:n][m] / rho_g_d, pb[:n][m] / rho_g_d
+        return {"rms_diff": float(np.sqrt(np.mean((da - db) ** 2))),
+                "rms_a": float(np.sqrt(np.mean(da ** 2))), "rms_b": float(np.sqrt(np.mean(db ** 2))),
+                "mean_diff": float(np.mean(da - db)),
+                "correlation": float(np.corrcoef(da, db)[0, 1]),
+                "window_s": [t0, float(ta[:n][-1])]}
+    if ("inertial", 20) in slosh and ("tank", 20) in slosh:
+        out["sloshing_frames_ny20_p1_over_rho_g_d"] = diff(slosh[("inertial", 20)], slosh[("tank", 20)])
+    nys = sorted(ny for f, ny in slosh if f == "inertial")
+    for a, b in zip(nys, nys[1:]):
+        out[f"sloshing_p1_ny{a}_vs_ny{b}"] = diff(slosh[("inertial", a)], slosh[("inertial", b)])
+    sol = {}
+    for r in runs:
+        if r["case"] == "solitary_wave" and "--preset" not in r["args"] and "summary" in r:
+            ny = int(r["args"][r["args"].index("--ny") + 1])
+            g = r["summary"].get("metrics", {}).get("gauges", {})
+            sol[ny] = {k: round(v["eta_max_over_a"], 4) for k, v in g.items() if "fit_amplitude_over_a" in v}
+    if sol:
+        out["solitary_incident_peak_eta_over_a_by_ny"] = sol
+    return out
 
 
 def tables(runs):
@@ -111,6 +178,12 @@ def tables(runs):
         for fpath in r.get("figures", []):
             L.append(f"- figure: {fpath}")
         L.append("")
+    cmp = comparisons(runs)
+    if cmp:
+        L += ["## Comparisons between runs", ""]
+        for k, v in cmp.items():
+            L.append(f"- {k}: " + json.dumps(v, default=lambda x: round(x, 4)))
+        L.append("")
     return "\n".join(L)
 
 
@@ -121,6 +194,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--skip", nargs="*", default=[], help="runs to leave out, by their label, "
                     "e.g. 'solitary_wave --ny 31'")
+    ap.add_argument("--from-dir", default=None, help="tabulate the outputs (FILE.h5 and "
+                    "FILE.summary.json, named as this script names them) found in this directory "
+                    "instead of running")
     ap.add_argument("--out", default=OUT, help="directory for the JSON/markdown (default bench/results)")
     a = ap.parse_args(argv)
     table = QUICK if a.quick else GROUPS
@@ -137,13 +213,15 @@ def main(argv=None):
         order = {label(j[0], j[1]): k for k, j in enumerate(jobs)}
         done = sorted(runs, key=lambda r: order[label(r["case"], r["args"])])
         with open(os.path.join(a.out, stem + ".json"), "w") as f:
-            json.dump(done, f, indent=1, default=float)
+            json.dump({"runs": [{k: v for k, v in r.items() if k != "_hist"} for r in done],
+                       "comparisons": comparisons(done)}, f, indent=1, default=float)
         with open(os.path.join(a.out, stem + ".md"), "w") as f:
             f.write(tables(done))
         return done
     try:
         with ThreadPoolExecutor(max_workers=a.jobs) as ex:
-            for fut in as_completed([ex.submit(run_one, j, work, figdir) for j in jobs]):
+            for fut in as_completed([ex.submit(run_one, j, work, figdir, a.from_dir)
+                                     for j in jobs]):
                 runs.append(fut.result())
                 write()
     finally:

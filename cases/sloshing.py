@@ -25,7 +25,8 @@ walls (gaps within dx/4 of dx).
 
 --frame inertial (default): the tank's walls and dummies move with the sway law and carry its
 velocity into the Neumann condition; p1 and eta move with the tank. --frame tank: fixed walls
-and the body force -A(t) added to gravity. The pressure is the same in both (tested).
+and the body force -A(t) added to gravity. The two give the same pressure up to the
+numerical error (compared by bench/moving_boundaries_study.py; not a test tolerance).
 """
 import dataclasses
 import math

@@ -34,6 +34,7 @@ def test_moving_boundaries_quick(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
     runs = json.loads((tmp_path / "moving_boundaries_quick.json").read_text())
+    runs = runs["runs"]
     assert len(runs) == 2 and all(r["returncode"] == 0 for r in runs)
     md = (tmp_path / "moving_boundaries_quick.md").read_text()
     assert "isph-petsc run solitary_wave" in md and "--preset faltinsen" in md

@@ -1,8 +1,8 @@
 """Short sloshing runs in both frames (seed Sec. 6.2, coarse): physical invariants only — no
 fluid particle outside the (moving) tank walls, no particle lost, finite probe pressure, the
-stage list of a moving tank. The sway amplitude is reduced to a0 = 0.01 m so that the run-up
-stays gentle: at the seed's 0.05 m the run is unstable after the first roof impacts (open issue).
-The inertial/tank-frame agreement is a benchmark figure, not a test tolerance. Preset faltinsen:
+stage list of a moving tank, at the seed's a0 = 0.05 m over the first 0.8 s (the first run-up
+on the right wall). The inertial/tank-frame agreement is a benchmark figure
+(bench/moving_boundaries_study.py), not a test tolerance. Preset faltinsen:
 a short coarse run (invariants and the forcing's sign), the presets' values and overrides, and
 the comparison figures of the elevation record checked on the record itself."""
 import json
@@ -20,10 +20,10 @@ from isph_petsc.runner import numerics_from
 
 
 def test_sloshing_runs_in_both_frames(tmp_path):
-    law = Sway(0.01, 1.5)
+    law = Sway(0.05, 1.5)
     for frame in ("inertial", "tank"):
         out = tmp_path / f"{frame}.h5"
-        p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "0.6", "--frame", frame, "--a0", "0.01",
+        p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "0.8", "--frame", frame,
                      "--output", str(out), "--quiet"])
         assert p.returncode == 0, p.stderr
         s = json.loads((tmp_path / f"{frame}.summary.json").read_text())
