@@ -69,10 +69,12 @@ def read_probes(path):
 def run_one(job, workdir, figdir, existing=None):
     case, args, publish, _ = job
     name = file_stem(case, args)
-    out = os.path.join(existing or workdir, name + ".h5")
+    out = os.path.join(workdir, name + ".h5")
     t0 = time.perf_counter()
-    if existing:        # --from-dir: the outputs of an earlier study, not run again
-        rc, err = (0, "") if os.path.exists(out) else (1, "no output " + out)
+    if existing and os.path.exists(os.path.join(existing, name + ".h5")):
+        # --from-dir: the output of an earlier study with the same command, not run again
+        out = os.path.join(existing, name + ".h5")
+        rc, err = 0, ""
     else:
         cmd = [sys.executable, "-m", "isph_petsc", "run", case, *args, "--output", out, "--quiet"]
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
@@ -194,9 +196,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--skip", nargs="*", default=[], help="runs to leave out, by their label, "
                     "e.g. 'solitary_wave --ny 31'")
-    ap.add_argument("--from-dir", default=None, help="tabulate the outputs (FILE.h5 and "
+    ap.add_argument("--from-dir", default=None, help="reuse the outputs (FILE.h5 and "
                     "FILE.summary.json, named as this script names them) found in this directory "
-                    "instead of running")
+                    "instead of running those commands again")
     ap.add_argument("--out", default=OUT, help="directory for the JSON/markdown (default bench/results)")
     a = ap.parse_args(argv)
     table = QUICK if a.quick else GROUPS

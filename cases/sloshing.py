@@ -67,10 +67,16 @@ PARAMS = (
           unit=" s"),
     Param("frame", str, "inertial", "moving walls (inertial) or fixed walls with a body force "
           "(tank)", choices=("inertial", "tank")),
-    Param("dt_star", float, None, "fixed dt sqrt(g/d) (default 0.008, the seed's)", minimum=0.0),
+    Param("dt_star", float, None, "fixed dt sqrt(g/d) (default: the seed's 0.008 at the preset's "
+          "--ny, scaled by preset ny / ny above it: a constant Courant number)", minimum=0.0),
     Param("rho0", float, 1000.0, "density [kg/m^3]", minimum=0.0),
     Param("g", float, 9.81, "gravity [m/s^2]", minimum=0.0),
 )
+# the seed's dt sqrt(g/d) at the preset's resolution; finer runs scale it with dx (a constant
+# Courant number). Measured, seed preset: with 0.008 at every resolution the run at ny 50
+# (Courant ~1 in the run-up jets) broke up from t = 1.9 s (u_max 22 m/s, 4,200 of 12,500
+# particles free by 3 s) while ny 20 ran the 7 s; ny 30 with 0.008 * 20/30 ran cleanly
+DT_STAR = 0.008
 PROBE_HEIGHT = 0.1667        # seed: p1 at h1 / l on the left wall
 P1_FALTINSEN = 0.1           # faltinsen: p1 on the left wall, m above the bed
 GAUGE_X = 0.05               # faltinsen: the record's gauge, m from the left wall
@@ -122,7 +128,8 @@ def build(prm, numerics):
         info.update({"probe_eta": [GAUGE_X, y_still], "still_level": y_still})
     scene = Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
                   t_end=t_end, time_scale=tscale, shifting=2.0, gamma=0.05,
-                  fixed_dt=(prm["dt_star"] if prm["dt_star"] is not None else 0.008) * tscale,
+                  fixed_dt=(prm["dt_star"] if prm["dt_star"] is not None
+                            else DT_STAR * min(1.0, pre["ny"] / ny)) * tscale,
                   snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info)
     if prm["frame"] == "inertial":
         scene.wall_motion = [(ps.kind != FLUID, law)]      # the whole tank, rigidly

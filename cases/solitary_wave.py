@@ -42,14 +42,14 @@ GRILLI_T_START = {"g1": 37.0, "g3": 37.5, "g5": 39.35, "g7": 41.333, "g9": 41.7}
 PRESETS = {
     # h: slope height (the seed's length scale); lengths in m
     "seed": {"h": 1.0, "a": 0.15, "d": 0.25, "length": 10.0, "slope_deg": 15.0, "toe": None,
-             "ny": 18, "t_star_end": 25.0, "dt_star": 0.008,
+             "ny": 18, "t_star_end": 25.0, "dt_star": 0.008, "dt_ny": 18,
              "gauges": {"g1": 2.0, "g2": 4.0, "g3": 5.5}},
     # the beach ends in a vertical wall where the depth is 0.2 h0, 1.85 h0 beyond g9 (depth
     # 0.253 h0): over a 1:34.7 slope the shoreline wedge is thinner than 2 dx for 70 dx, and its
     # particles were measured to run away at 10-25 m/s before the wave arrives
     "grilli": {"h": 0.8 * 0.44, "a": 0.088, "d": 0.44, "length": None,
                "slope_deg": math.degrees(math.atan(1.0 / 34.7)), "toe": 20.0 * 0.44,
-               "ny": 12, "t_star_end": 58.0, "dt_star": 0.016, "gauges": None},
+               "ny": 12, "t_star_end": 58.0, "dt_star": 0.016, "dt_ny": 20, "gauges": None},
 }
 SHIFTING = 2.0
 GAMMA = 0.05
@@ -66,8 +66,8 @@ PARAMS = (
           minimum=0.0, unit=" m"),
     Param("slope_deg", float, None, "beach slope [degrees]", minimum=0.5, maximum=60.0),
     Param("dt_star", float, None, "fixed dt sqrt(g/h) (seed: h the slope height, default 0.008, "
-          "the seed's; grilli: h0 = d, default 0.016, a Courant number of 0.3 on the celerity)",
-          minimum=0.0),
+          "the seed's, up to --ny 18; grilli: h0 = d, default 0.016, a Courant number of 0.3 on "
+          "the celerity, up to --ny 20; finer runs scale it by that ny / ny)", minimum=0.0),
     Param("rho0", float, 1000.0, "density [kg/m^3]", minimum=0.0),
     Param("g", float, 9.81, "gravity [m/s^2]", minimum=0.0),
 )
@@ -160,7 +160,11 @@ def build(prm, numerics):
     # time scale: the seed's t sqrt(g/h) with its slope height h; grilli's t sqrt(g/h0)
     tscale = math.sqrt((h_slope if prm["preset"] == "seed" else d) / g)
     t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
-    fixed_dt = _pick(prm, pre, "dt_star") * tscale
+    # finer than the preset's resolution the step shrinks with dx (constant Courant number):
+    # measured, seed preset at ny 37 with the seed's 0.008 (Courant ~1.1 in the run-up) the
+    # slamming broke up after t = 5 s (u_max 160 m/s)
+    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None
+                else pre["dt_star"] * min(1.0, pre["dt_ny"] / ny)) * tscale
     info = {"preset": prm["preset"], "a": a, "d": d, "length": length, "toe": toe,
             "slope_deg": math.degrees(alpha), "slope_height": h_slope, "tank_top": top,
             "ny": ny, "probe_p1": [toe + h1 / math.tan(alpha), h1], "gauges": gauges,
