@@ -97,6 +97,17 @@ def run_one(job, workdir, figdir, existing=None):
     return rec
 
 
+def rounded(v, digits=4):
+    """v with every float rounded (for readable tables)."""
+    if isinstance(v, float):
+        return round(v, digits)
+    if isinstance(v, dict):
+        return {k: rounded(x, digits) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [rounded(x, digits) for x in v]
+    return v
+
+
 def fmt(v, f="{:.3f}"):
     return "-" if v is None else (f.format(v) if isinstance(v, (int, float)) else str(v))
 
@@ -120,19 +131,26 @@ def comparisons(runs):
             ny = int(r["args"][r["args"].index("--ny") + 1])
             slosh[(frame, ny)] = r
 
+    from isph_petsc.cases.sloshing import SMOOTH_S, impact_periodicity, smoothed
+
     def diff(ra, rb, t0=1.5):
+        """p1/(rho g d) smoothed over SMOOTH_S (the raw wet-phase signal is spiky), compared on
+        a common grid over t >= t0."""
         ta, pa = _series(ra, "p1")
         tb, pb = _series(rb, "p1")
-        n = min(ta.size, tb.size)
-        if n < 10 or not np.allclose(ta[:n], tb[:n], rtol=1e-9, atol=1e-12):
+        sa, sb = smoothed(ta, pa / rho_g_d), smoothed(tb, pb / rho_g_d)
+        grid = np.arange(t0, min(ta[-1], tb[-1]), 0.002)
+        if grid.size < 10:
             return None
-        m = ta[:n] >= t0
-        da, db = pa[:n][m] / rho_g_d, pb[:n][m] / rho_g_d
+        da, db = np.interp(grid, ta, sa), np.interp(grid, tb, sb)
         return {"rms_diff": float(np.sqrt(np.mean((da - db) ** 2))),
                 "rms_a": float(np.sqrt(np.mean(da ** 2))), "rms_b": float(np.sqrt(np.mean(db ** 2))),
                 "mean_diff": float(np.mean(da - db)),
                 "correlation": float(np.corrcoef(da, db)[0, 1]),
-                "window_s": [t0, float(ta[:n][-1])]}
+                "window_s": [t0, float(grid[-1])], "smoothing_s": SMOOTH_S}
+    out["sloshing_impacts"] = {
+        f"{f} ny{ny}": impact_periodicity(*_series(r, "p1")[:1], _series(r, "p1")[1] / rho_g_d, 1.5)
+        for (f, ny), r in sorted(slosh.items())}
     if ("inertial", 20) in slosh and ("tank", 20) in slosh:
         out["sloshing_frames_ny20_p1_over_rho_g_d"] = diff(slosh[("inertial", 20)], slosh[("tank", 20)])
     nys = sorted(ny for f, ny in slosh if f == "inertial")
@@ -171,7 +189,7 @@ def tables(runs):
             L.append("- metrics: " + ", ".join(f"{k} = {fmt(v, '{:.4g}')}" for k, v in flat.items()))
         for k, v in m.items():
             if isinstance(v, dict):
-                L.append(f"- {k}: " + json.dumps(v, default=lambda x: round(x, 4))[:1500])
+                L.append(f"- {k}: " + json.dumps(rounded(v))[:1500])
         st = s.get("stage_times_s", {})
         if st:
             tot = sum(st.values())
@@ -184,7 +202,7 @@ def tables(runs):
     if cmp:
         L += ["## Comparisons between runs", ""]
         for k, v in cmp.items():
-            L.append(f"- {k}: " + json.dumps(v, default=lambda x: round(x, 4)))
+            L.append(f"- {k}: " + json.dumps(rounded(v)))
         L.append("")
     return "\n".join(L)
 

@@ -151,25 +151,56 @@ def build(prm, numerics):
         t, p = hist["time"], hist["p1"] / (rho0 * g * d)
         out = {"p1_max_over_rho_g_d": float(np.max(p)) if len(p) else 0.0,
                "volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)}
-        # impact peaks: local maxima of p1 above half the record's maximum, one per period
         T0 = v["period"]
-        if len(t) > 10 and t[-1] > 2 * T0:
-            peaks = []
-            for k in range(1, int(t[-1] / T0)):
-                w = (t >= k * T0 - 0.5 * T0) & (t < k * T0 + 0.5 * T0)
-                if w.any():
-                    peaks.append(float(t[w][np.argmax(p[w])]))
-            if len(peaks) > 2:
-                iv = np.diff(peaks[1:])
-                out["p1_peak_times"] = peaks
-                out["p1_peak_interval_mean"] = float(iv.mean())
-                out["p1_peak_interval_rel_err"] = float(iv.mean() / T0 - 1.0)
+        out.update(impact_periodicity(t, p, T0))
         if faltinsen:
             out.update(faltinsen_comparison(t, hist["eta"], hist["volume"], T0))
         return out
 
     scene.metrics = metrics
     return scene
+
+
+SMOOTH_S = 0.05              # [s] running mean of p1 before impacts are timed (the raw signal
+                             # carries particle-scale spikes of several rho g d in wet phases)
+IMPACT_LEVEL = 0.5           # p1 / (rho g d) that marks a wall impact on the smoothed signal
+
+
+def smoothed(t, p, window=SMOOTH_S):
+    """Running mean of p over ``window`` seconds (uniform samples, the fixed dt)."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if t.size < 3:
+        return p.copy()
+    n = max(1, int(round(window / float(np.median(np.diff(t))))))
+    return np.convolve(p, np.ones(n) / n, mode="same")
+
+
+def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
+    """Times at which the smoothed p1/(rho g d) rises through ``level`` after a dry phase (below
+    level/5 for at least T0/4): the wall impacts. The intervals after the first (start-up) one
+    are compared with the forcing period T0."""
+    t = np.asarray(t, float)
+    ps = smoothed(t, p)
+    out = {}
+    if t.size < 10:
+        return out
+    onsets, dry_since = [], None
+    for k in range(t.size):
+        if ps[k] < 0.2 * level:
+            dry_since = t[k] if dry_since is None else dry_since
+        elif ps[k] >= level and dry_since is not None:
+            if t[k] - dry_since >= 0.25 * T0:
+                onsets.append(float(t[k]))
+            dry_since = None
+    out["p1_impact_times"] = onsets
+    if len(onsets) >= 3:
+        iv = np.diff(onsets[1:]) if len(onsets) > 3 else np.diff(onsets)
+        out["p1_impact_intervals"] = [float(v) for v in np.diff(onsets)]
+        out["p1_impact_interval_mean"] = float(iv.mean())
+        out["p1_impact_interval_rel_err"] = float(iv.mean() / T0 - 1.0)
+        out["p1_impact_interval_max_rel_err"] = float(np.max(np.abs(iv / T0 - 1.0)))
+    out["p1_smoothed_max"] = float(ps.max())
+    return out
 
 
 RESAMPLE_DT = 0.002          # [s] common grid of the model and the record for the comparison

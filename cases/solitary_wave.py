@@ -85,9 +85,14 @@ def _outward_normals(v):
 
 def build(prm, numerics):
     pre = PRESETS[prm["preset"]]
-    # as the sloshing case (measured there): nodal centre, 4 circle points, linear MLS next to
-    # the free surface
-    numerics = with_case_defaults(numerics, prm, centre="nodal", surface_linear=True)
+    # nodal centre and 4 circle points (as the dam break and sloshing); linear MLS next to the
+    # free surface only for grilli, measured per preset: on the 1:34.7 beach the shoreline
+    # wedge, thinner than 2 dx over 70 dx, threw particles at 10-25 m/s with quadratic rows and
+    # put spurious peaks on the slope gauges; on the seed's 15-degree beach the quadratic rows
+    # kept more of the wave (ny 18: peak 0.911 a at x = 4 m against 0.886 linear) and lost fewer
+    # particles in the run-down (15 against 130)
+    numerics = with_case_defaults(numerics, prm, centre="nodal",
+                                  surface_linear=prm["preset"] == "grilli")
     if prm["n_theta"] is None and numerics.centre == "nodal":
         numerics = dataclasses.replace(numerics, n_theta=4)
     a, d = _pick(prm, pre, "a"), _pick(prm, pre, "d")
