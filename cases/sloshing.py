@@ -152,7 +152,8 @@ def build(prm, numerics):
         out = {"p1_max_over_rho_g_d": float(np.max(p)) if len(p) else 0.0,
                "volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)}
         T0 = v["period"]
-        out.update(impact_periodicity(t, p, T0))
+        if not faltinsen:       # its p1 (0.83 rho g d at rest) never dries: no impacts to time
+            out.update(impact_periodicity(t, p, T0))
         if faltinsen:
             out.update(faltinsen_comparison(t, hist["eta"], hist["volume"], T0))
         return out
@@ -194,7 +195,7 @@ def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
             dry_since = None
     out["p1_impact_times"] = onsets
     if len(onsets) >= 3:
-        iv = np.diff(onsets[1:]) if len(onsets) > 3 else np.diff(onsets)
+        iv = np.diff(onsets[1:])
         out["p1_impact_intervals"] = [float(v) for v in np.diff(onsets)]
         out["p1_impact_interval_mean"] = float(iv.mean())
         out["p1_impact_interval_rel_err"] = float(iv.mean() / T0 - 1.0)

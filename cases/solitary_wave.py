@@ -101,7 +101,7 @@ def build(prm, numerics):
     if a >= 0.78 * d:
         raise ConfigError(f"--a {a:g} m: a solitary wave of amplitude a/d = {a / d:.2f} breaks "
                           f"before it forms (a/d must be below 0.78); lower --a or raise --d")
-    # slope height: the seed's h; for grilli 1.2 d (the beach continues above the shoreline)
+    # slope height: the seed's h; for grilli 0.8 d (the beach ends in a vertical wall at depth 0.2 d)
     h_slope = pre["h"] * (d / pre["d"]) if prm["d"] is not None else pre["h"]
     run = h_slope / math.tan(alpha)
     if pre["toe"] is not None:
@@ -184,7 +184,7 @@ def build(prm, numerics):
     scene.sweep = (n + foot, swept)
 
     def metrics(ps, hist):
-        return solitary_metrics(hist, prm["preset"], a, d, law, gauges, toe, g)
+        return solitary_metrics(hist, prm["preset"], a, d, law, gauges, toe, g, rho0)
 
     scene.metrics = metrics
     return scene
@@ -222,14 +222,14 @@ def sech2_fit(t, eta):
     return float(A), float(abs(K)), float(t0), res
 
 
-def solitary_metrics(hist, preset, a, d, law, gauges, toe, g):
+def solitary_metrics(hist, preset, a, d, law, gauges, toe, g, rho0=1000.0):
     t = hist["time"]
     out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
            if len(t) else 0.0}
     if len(t) < 10:
         return out
     p1 = hist["p1"]
-    out["p1_max_over_rho_g_d"] = float(np.nanmax(p1) / (1000.0 * g * d)) if np.isfinite(p1).any() else 0.0
+    out["p1_max_over_rho_g_d"] = float(np.nanmax(p1) / (rho0 * g * d)) if np.isfinite(p1).any() else 0.0
     per = {}
     for k, xg in gauges.items():
         eta = hist[k]
@@ -261,13 +261,13 @@ def solitary_metrics(hist, preset, a, d, law, gauges, toe, g):
         if flat:
             out["amplitude_error_max_rel"] = float(max(abs(v["eta_max_over_a"] - 1.0) for v in flat))
     if preset == "grilli":
-        out.update(grilli_comparison(t, hist, d, g, per))
+        out.update(grilli_comparison(t, hist, d, g, per, a))
     return out
 
 
-def grilli_comparison(t, hist, h0, g, per):
+def grilli_comparison(t, hist, h0, g, per, a):
     """Peak eta/h0 per gauge against Grilli et al. (1994), the model's time shifted so that its
-    g0 peak falls on the record's g0 peak."""
+    g0 peak (the incident crest, ``per`` from solitary_metrics) falls on the record's g0 peak."""
     d0 = refdata.load("grilli1994_solitary_shoaling_1to35_gauge0.csv")
     d1 = refdata.load("grilli1994_solitary_shoaling_1to35_gauges1to9.csv")
     if d0 is None or d1 is None or "g0" not in per:
@@ -277,7 +277,7 @@ def grilli_comparison(t, hist, h0, g, per):
     shift = t0_data - per["g0"]["t_peak"] / math.sqrt(h0 / g)
     out = {"grilli_time_shift_t_star": shift,
            "grilli_g0_peak_data": float(d0[1][:, 1].max()),
-           "grilli_g0_peak_model": float(np.nanmax(hist["g0"]) / h0)}
+           "grilli_g0_peak_model": float(per["g0"]["eta_max_over_a"] * a / h0)}
     cols = d1[0]
     errs = {}
     for k, t_start in GRILLI_T_START.items():

@@ -8,7 +8,7 @@ import numpy as np
 
 
 def solitary_figures(f, info, rho0, g, out_dir, stem, plt):
-    from .cases.solitary_wave import GRILLI_T_START, grilli_comparison
+    from .cases.solitary_wave import GRILLI_T_START
     from . import refdata
     pr = f["probes"]
     t = pr["time"][...]
@@ -52,10 +52,11 @@ def solitary_figures(f, info, rho0, g, out_dir, stem, plt):
         plt.close(fig)
         files.append(fn)
     else:
+        from .cases.solitary_wave import solitary_metrics
+        from .motion import GoringPiston
         hist = {n: pr[n][...] for n in pr}
-        per = {"g0": {"t_peak": float(t[int(np.nanargmax(hist["g0"]))])}} if "g0" in hist and \
-            np.isfinite(hist["g0"]).any() else {}
-        cmp = grilli_comparison(t, hist, d, g, per) if per else {}
+        # the case's own metrics: the same incident-wave window and time shift as the summary
+        cmp = solitary_metrics(hist, "grilli", a, d, GoringPiston(a, d, g), gauges, toe, g, rho0)
         shift = cmp.get("grilli_time_shift_t_star", 0.0)
         ts = t / math.sqrt(d / g) + shift
         d0 = refdata.load("grilli1994_solitary_shoaling_1to35_gauge0.csv")

@@ -4,7 +4,7 @@ exercises a moving wall group, the fixed bed, the 15-degree slope and its toe. C
 particle behind the piston or on the wall side of the bed/slope (a particle may come closer
 than the wall guard's dx/2 only within one step, so the bound is the wall line itself), no
 particle lost, the fluid volume unchanged, finite gauges and p1, and the piston where its law
-puts it. The wave's amplitude and shape are benchmark figures (bench/solitary_study.py)."""
+puts it. The wave's amplitude and shape are benchmark figures (bench/moving_boundaries_study.py)."""
 import json
 
 import h5py
