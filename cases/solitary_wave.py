@@ -27,7 +27,8 @@ import numpy as np
 
 from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
-from isph_petsc.geometry import assemble_scene_particles, polygon_walls, polyline_signed_distance
+from isph_petsc.geometry import (assemble_scene_particles, polygon_walls, polyline_signed_distance,
+                                 segment_normals)
 from isph_petsc.motion import GoringPiston
 from isph_petsc.particles import FLUID, WALL, ParticleSet
 from isph_petsc.pressure_system import with_case_defaults
@@ -75,12 +76,6 @@ PARAMS = (
 
 def _pick(prm, pre, name):
     return prm[name] if prm.get(name) is not None else pre[name]
-
-
-def _outward_normals(v):
-    t = np.diff(v, axis=0)
-    t /= np.linalg.norm(t, axis=1)[:, None]
-    return np.column_stack([t[:, 1], -t[:, 0]])       # fluid on the left of travel
 
 
 def build(prm, numerics):
@@ -139,7 +134,7 @@ def build(prm, numerics):
     nx = int(math.ceil(length / dx))
     i, j = np.meshgrid(np.arange(1, nx + 1), np.arange(1, ny + 1), indexing="xy")
     pts = np.column_stack([i.ravel() * dx, j.ravel() * dx])
-    sd = polyline_signed_distance(pts, verts, _outward_normals(verts))
+    sd = polyline_signed_distance(pts, verts, segment_normals(verts))
     pts = pts[sd < -FLUID_WALL_GAP * dx]
     n = pts.shape[0]
     fluid = ParticleSet(x=pts, kind=np.full(n, FLUID, np.int8), vol=np.full(n, dx * dx),

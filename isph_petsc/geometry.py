@@ -155,6 +155,16 @@ def _vertex_pseudo_normals(n_seg):
     return pn
 
 
+def segment_normals(vertices, fluid_side="left"):
+    """Unit outward normals (m-1, 2) of the polyline's segments: (t_y, -t_x) for the fluid on
+    the left of the direction of travel t, the opposite for the right."""
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.diff(v, axis=0)
+    t = t / np.linalg.norm(t, axis=1)[:, None]
+    sigma = 1.0 if fluid_side == "left" else -1.0
+    return sigma * np.column_stack([t[:, 1], -t[:, 0]])
+
+
 def polyline_signed_distance(points, vertices, n_seg):
     """Signed distance of points (N, 2) to the polyline (vertices (m, 2), outward segment
     normals n_seg (m-1, 2)): |value| is the Euclidean distance to the nearest polyline point,
@@ -270,7 +280,7 @@ def polygon_walls(vertices, dx, n_dummy=3, rho0=1000.0, fluid_side="left", fluid
                              f"merge the two vertices or choose a smaller dx")
     t = d / seg_len[:, None]
     sigma = 1.0 if fluid_side == "left" else -1.0
-    n_seg = sigma * np.column_stack([t[:, 1], -t[:, 0]])
+    n_seg = segment_normals(v, fluid_side)
 
     # simple polyline: consecutive segments must not fold back, the others must not meet
     for k in range(1, m - 1):

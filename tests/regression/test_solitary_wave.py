@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 
 from conftest import run_cli
-from isph_petsc.geometry import polyline_signed_distance
+from isph_petsc.geometry import polyline_signed_distance, segment_normals
 from isph_petsc.motion import GoringPiston
 
 
@@ -33,9 +33,7 @@ def test_wave_maker_invariants(tmp_path):
         toe, L, hs, top = info["toe"], info["length"], info["slope_height"], info["tank_top"]
         dx = f["meta"].attrs["dx"]
         verts = np.array([[-3 * dx, 0.0], [toe, 0.0], [L, hs], [L, top]])
-        t_ = np.diff(verts, axis=0)
-        t_ /= np.linalg.norm(t_, axis=1)[:, None]
-        normals = np.column_stack([t_[:, 1], -t_[:, 0]])
+        normals = segment_normals(verts)
         for name in f["snapshots"]:
             g = f["snapshots"][name]
             x, k = g["position"][...], g["kind"][...]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from isph_petsc.geometry import (assemble_scene_particles, fluid_block, polygon_walls,
-                                 polyline_signed_distance, rectangular_tank)
+                                 polyline_signed_distance, rectangular_tank, segment_normals)
 from isph_petsc.kernels.walls import dummy_values
 from isph_petsc.particles import DUMMY, WALL
 
@@ -68,13 +68,6 @@ def nearest_distance(points, cloud, exclude_self=False):
             d[np.arange(d.shape[0]), np.arange(c, c + d.shape[0])] = np.inf
         out[c:c + 400] = d.min(axis=1)
     return out
-
-
-def segment_normals(poly):
-    poly = np.asarray(poly, float)
-    t = np.diff(poly, axis=0)
-    t /= np.hypot(*t.T)[:, None]
-    return np.column_stack([t[:, 1], -t[:, 0]])
 
 
 def rounded(a, nd=9):
