@@ -77,12 +77,7 @@ class PressureSolver:
                          f"-sub_pc_type {opts.getString('sub_pc_type')} (ILU blocks per rank) on "
                          f"{self.comm.getSize()} ranks; -pc_type asm, gamg or hypre are the "
                          "other parallel choices")
-        ksp = PETSc.KSP().create(self.comm)
-        ksp.setType(DEFAULTS["ksp_type"])
-        ksp.getPC().setType(DEFAULTS["pc_type"] if self.comm.getSize() == 1 else "bjacobi")
-        ksp.setTolerances(rtol=DEFAULTS["rtol"], atol=DEFAULTS["atol"], max_it=DEFAULTS["max_it"])
-        ksp.setFromOptions()
-        self.ksp = ksp
+        self.ksp = self._make_ksp()
         # a failed Krylov solve is retried once with a direct LU
         self.fallback = not opts.getBool("isph_no_direct_fallback", False)
         self.cold_start = opts.getBool("isph_cold_start", False)
@@ -90,6 +85,16 @@ class PressureSolver:
         self._pc_age = 0
         self.fallbacks = 0
         self._lu = None
+
+    def _make_ksp(self):
+        """A KSP with our defaults, then the options database on top (the command line wins)."""
+        PETSc = self.PETSc
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setType(DEFAULTS["ksp_type"])
+        ksp.getPC().setType(DEFAULTS["pc_type"] if self.comm.getSize() == 1 else "bjacobi")
+        ksp.setTolerances(rtol=DEFAULTS["rtol"], atol=DEFAULTS["atol"], max_it=DEFAULTS["max_it"])
+        ksp.setFromOptions()
+        return ksp
 
     @property
     def ksp_type(self):
@@ -117,7 +122,11 @@ class PressureSolver:
         fresh_pc = self._pc_age % self.reuse_pc == 0
         if self._A is not None:
             if self._A.getSizes() != A.getSizes():
-                self.ksp.reset()  # keeps type and options; frees the old-size work vectors
+                # a new system size (particles lost, rows reclassified): a new KSP, since some
+                # preconditioners (GAMG in PETSc 3.18) refuse a resized operator even after
+                # KSPReset
+                self.ksp.destroy()
+                self.ksp = self._make_ksp()
                 fresh_pc = True
             self._A.destroy()
         self._A = A
