@@ -1,0 +1,270 @@
+"""The seed's Tables 5 and 7-9 on our code, side by side with the seed's numbers (issue 6, item 2).
+
+* Table 5 (iterations and solve time per method and preconditioner, still water Ny = 50) comes
+  from ``bench/results/solver_study.json`` (``python bench/solver_study.py`` measures it); here
+  it gets the GMRES/BiCGStab and GMRES/CGS time ratios next to the seed's.
+* Tables 7-9 (total run time per case and particle number): every run is the case's default
+  command with ``-ksp_type gmres|bcgs|cgs`` (preconditioner ILU(0), rtol 1e-6, both defaults),
+  one run at a time, timed by its summary's ``wall_time_s``. The seed's times are serial on a
+  Xeon E5-2665 (2.4 GHz); ours on this machine, so compare ratios and slopes, not seconds.
+* Why the rankings differ: the still-water solve at Ny = 50 with GMRES restart lengths 30 / 100 /
+  200 (unpreconditioned and Jacobi), and ILU with and without row equilibration.
+
+    python bench/seed_tables.py                      # every run (about 1.5 hours, one core)
+    python bench/seed_tables.py --only dam_break     # one case
+    python bench/seed_tables.py --from-dir DIR       # reuse runs already in DIR (NAME.summary.json)
+    python bench/seed_tables.py --quick              # dam break 10x20 to t sqrt(g/h) = 1 (< 1 min)
+
+Writes bench/results/seed_tables{,_quick}.{json,md}.
+"""
+import argparse
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+from results_io import write_results
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "bench", "results")
+KSPS = ("gmres", "bcgs", "cgs")
+NAMES = {"gmres": "GMRES", "bcgs": "BiCGStab", "cgs": "CGS"}
+
+# seed Tables 7-9: total CPU time [s] by particle number (isph_r_method.md 8)
+SEED = {
+    "dam_break": {3200: (305.8, 343.6, 375.2), 7200: (709.4, 804.1, 950.2),
+                  12800: (1328.3, 1602.2, 1910.2), 20000: (2082.2, 2987.7, 3289.2)},
+    "sloshing": {2000: (564.3, 760.2, 910.6), 4500: (1853.7, 2511.3, 3010.3),
+                 8000: (3006.2, 4504.9, 5101.2), 12500: (4534.5, 7030.6, 8103.3)},
+    "solitary_wave": {9185: (2048.2, 3232.3, 3638.9), 16333: (4449.0, 6335.4, 7835.4),
+                      25525: (7075.2, 9895.7, 10897.9), 36760: (10289.9, 14189.1, 17188.6)},
+}
+SEED_TABLE = {"dam_break": "Table 7", "sloshing": "Table 8", "solitary_wave": "Table 9"}
+# our runs: (name, command arguments, the seed's N it stands for)
+RUNS = {
+    "dam_break": [(f"dam_break_{n}", ["dam_break", "--preset", "b", "--dx", repr(0.6 / n)], N)
+                  for n, N in ((40, 3200), (60, 7200), (80, 12800), (100, 20000))],
+    "sloshing": [("sloshing_20", ["sloshing", "--ny", "20"], 2000)],
+    "solitary_wave": [("solitary_wave_18", ["solitary_wave", "--ny", "18"], 9185)],
+}
+# GMRES-only runs at the other sizes, published by bench/moving_boundaries_study.py
+MOVING = {"sloshing": {"30": 4500, "40": 8000, "50": 12500},
+          "solitary_wave": {"25": 16333, "37": 36760}}
+QUICK = {"dam_break": [("dam_break_10", ["dam_break", "--preset", "b", "--dx", "0.06",
+                                         "--t-end", "0.25"], None)]}
+
+
+def run(name, args, ksp, work, from_dir):
+    stem = f"{name}_{ksp}"
+    cmd = ["run", *args, "-ksp_type", ksp]
+    for d in filter(None, (from_dir, work)):
+        path = os.path.join(d, stem + ".summary.json")
+        if os.path.exists(path):
+            break
+    else:
+        out = os.path.join(work, stem + ".h5")
+        p = subprocess.run([sys.executable, "-m", "isph_petsc", *cmd, "--output", out, "--quiet"],
+                           cwd=ROOT, capture_output=True, text=True)
+        if p.returncode != 0:
+            return {"command": "isph-petsc " + " ".join(cmd), "failed": p.stderr.strip()[-300:]}
+        path = os.path.splitext(out)[0] + ".summary.json"
+    with open(path) as f:
+        s = json.load(f)
+    return row_of(s, "isph-petsc " + " ".join(cmd))
+
+
+def row_of(s, command, source="seed_tables runs"):
+    ts = s.get("time_stepping", {})
+    lost = ts.get("lost_particles", 0)
+    return {"command": command, "wall_time_s": s["wall_time_s"], "steps": s["steps"],
+            "n_fluid_initial": s["n_fluid"] + lost, "lost": lost,
+            "ksp_solve_s": s["stage_times_s"].get("ksp_solve", 0.0),
+            "iterations_mean": s["solver"]["iterations_mean"],
+            "fallbacks": s["solver"].get("direct_fallbacks", 0), "source": source}
+
+
+def moving_rows():
+    """GMRES rows at the sizes the solver comparison did not run, from the moving-boundaries
+    study (its commit's code; same defaults)."""
+    path = os.path.join(OUT, "moving_boundaries.json")
+    out = {}
+    if not os.path.exists(path):
+        return out
+    with open(path) as f:
+        runs = json.load(f)["runs"]
+    for r in runs:
+        case, args = r["case"], r["args"]
+        if case in MOVING and len(args) == 2 and args[0] == "--ny" and args[1] in MOVING[case]:
+            if r["returncode"] == 0:
+                out.setdefault(case, []).append((MOVING[case][args[1]], row_of(
+                    r["summary"], r["command"], "moving_boundaries.json (two runs at a time, "
+                    "earlier commit)")))
+    return out
+
+
+def slope(Ns, Ts):
+    if len(Ns) < 2:
+        return math.nan
+    return float(np.polyfit(np.log(Ns), np.log(Ts), 1)[0])
+
+
+def table5_ratios():
+    path = os.path.join(OUT, "solver_study.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        d = json.load(f)
+    out = []
+    for pc in ("none", "jacobi", "ilu"):
+        ours = {r["ksp"]: r["solve_time_min_s"] for r in d["table5"] if r["pc"] == pc}
+        seed = {k: v[1] for k, v in d["seed"]["table5"][pc].items()}
+        if all(k in ours for k in KSPS):
+            out.append({"pc": pc, "ours": (ours["gmres"] / ours["bcgs"], ours["gmres"] / ours["cgs"]),
+                        "seed": (seed["gmres"] / seed["bcgs"], seed["gmres"] / seed["cgs"])})
+    return out
+
+
+def explain(work, quick):
+    """Still water, one solve: GMRES restart length, and row equilibration under ILU."""
+    ny = "20" if quick else "50"
+    rows = []
+    variants = [("gmres", "none", ["-ksp_gmres_restart", r], f"GMRES({r})") for r in ("30", "100", "200")]
+    variants += [("gmres", "jacobi", ["-ksp_gmres_restart", r], f"GMRES({r})") for r in ("30", "100", "200")]
+    variants += [(k, "ilu", ["--equilibrate", e], f"{NAMES[k]}, equilibrate {e}")
+                 for e in ("true", "false") for k in KSPS]
+    variants += [(k, "none", ["--equilibrate", "false"], f"{NAMES[k]}, equilibrate false")
+                 for k in KSPS]
+    for ksp, pc, extra, what in variants:
+        out = os.path.join(work, "sw.h5")
+        cmd = ["run", "still_water", "--ny", ny, "--t-end", "0", "-ksp_type", ksp, "-pc_type", pc,
+               *extra, "-isph_no_direct_fallback"]
+        p = subprocess.run([sys.executable, "-m", "isph_petsc", *cmd, "--output", out, "--quiet"],
+                           cwd=ROOT, capture_output=True, text=True)
+        row = {"what": what, "pc": pc, "command": "isph-petsc " + " ".join(cmd)}
+        if p.returncode != 0:
+            m = re.search(r"did not converge: (\w+) after (\d+) iterations", p.stderr)
+            row["failed"] = f"{m.group(1)} after {m.group(2)} its" if m else p.stderr.strip()[-200:]
+        else:
+            with open(os.path.splitext(out)[0] + ".summary.json") as f:
+                s = json.load(f)
+            row.update(iterations=s["solver"]["iterations_mean"],
+                       solve_s=s["stage_times_s"]["ksp_solve"],
+                       error=s["metrics"]["p_error_max_rel"])
+        rows.append(row)
+    return rows
+
+
+def fmt(v, f="{:.0f}"):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f.format(v)
+
+
+def tables(res, quick):
+    L = ["# The seed's Tables 5 and 7-9 on isph_petsc (issue 6, item 2)" + (" - quick" if quick else ""),
+         "", "Regenerate with `python bench/seed_tables.py" + (" --quick" if quick else "") + "`. "
+         "Our times: wall seconds on this 2-core machine, one core per run (the run's summary "
+         "`wall_time_s`); the seed's: total CPU seconds, serial, Xeon E5-2665 2.4 GHz. Every run "
+         "is the case's default command with `-ksp_type` set (ILU(0), rtol 1e-6)."
+         + (f" {res['note']}" if res.get("note") else ""), ""]
+    t5 = res.get("table5")
+    if t5:
+        L += ["## Table 5: solve time ratios (still water, Ny = 50, from solver_study.json)", "",
+              "| PC | ours GMRES/BiCGStab | ours GMRES/CGS | seed GMRES/BiCGStab | seed GMRES/CGS |",
+              "|---|---|---|---|---|"]
+        for r in t5:
+            L.append(f"| {r['pc']} | {r['ours'][0]:.2f} | {r['ours'][1]:.2f} | {r['seed'][0]:.2f} | "
+                     f"{r['seed'][1]:.2f} |")
+        L.append("")
+    for case, rows in res["cases"].items():
+        L += [f"## {SEED_TABLE[case]}: {case}, total run time", "",
+              "| N seed / ours | ours GMRES [s] | ours BiCGStab [s] | ours CGS [s] | seed GMRES / "
+              "BiCGStab / CGS [s] | ours GMRES/BiCGStab, GMRES/CGS | seed | ours, KSP solve only | "
+              "its/solve G / B / C | steps | GMRES ms/step | lost | LU fallbacks | source |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            o = r["ours"]
+            t = [o.get(k, {}).get("wall_time_s") for k in KSPS]
+            it = [o.get(k, {}).get("iterations_mean") for k in KSPS]
+            seed = SEED[case].get(r["N"]) if r["N"] else None
+            ratio = (f"{t[0] / t[1]:.2f}, {t[0] / t[2]:.2f}" if all(t) else "-")
+            ks = [o.get(k, {}).get("ksp_solve_s") for k in KSPS]
+            kratio = (f"{ks[0] / ks[1]:.2f}, {ks[0] / ks[2]:.2f}" if all(ks) else "-")
+            sratio = f"{seed[0] / seed[1]:.2f}, {seed[0] / seed[2]:.2f}" if seed else "-"
+            any_o = next(iter(o.values()), {})
+            fb = "/".join(str(o.get(k, {}).get("fallbacks", "-")) for k in KSPS)
+            lost = "/".join(str(o.get(k, {}).get("lost", "-")) for k in KSPS)
+            L.append(f"| {r['N'] or '-'} / {any_o.get('n_fluid_initial', '-')} | {fmt(t[0])} | "
+                     f"{fmt(t[1])} | {fmt(t[2])} | "
+                     f"{' / '.join(f'{v:.0f}' for v in seed) if seed else '-'} | {ratio} | {sratio} | {kratio} | "
+                     f"{' / '.join(fmt(v, '{:.1f}') for v in it)} | {any_o.get('steps', '-')} | "
+                     f"{fmt(1e3 * t[0] / o['gmres']['steps'] if t[0] else None)} | "
+                     f"{lost} | {fb} | {any_o.get('source', '-')} |")
+        sl = res["slopes"].get(case)
+        if sl:
+            L += ["", f"Slope of log T against log N, GMRES: ours {fmt(sl['ours'], '{:.2f}')} "
+                  f"(N = {', '.join(str(n) for n in sl['N_ours'])}; per step "
+                  f"{fmt(sl['ours_per_step'], '{:.2f}')}, steps {fmt(sl['steps_slope'], '{:.2f}')}), "
+                  f"seed {sl['seed']:.2f}."]
+        L.append("")
+    ex = res.get("explain")
+    if ex:
+        L += ["## Why the rankings differ: restart length and row scaling (still water, one solve)",
+              "", "| variant | PC | iterations | solve [s] | max rel. error |", "|---|---|---|---|---|"]
+        for r in ex:
+            if "failed" in r:
+                L.append(f"| {r['what']} | {r['pc']} | failed: {r['failed'][-80:]} | | |")
+            else:
+                L.append(f"| {r['what']} | {r['pc']} | {r['iterations']:.0f} | {r['solve_s']:.4f} | "
+                         f"{r['error']:.2e} |")
+        L.append("")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", nargs="+", choices=list(RUNS), default=list(RUNS))
+    ap.add_argument("--from-dir", default=None)
+    ap.add_argument("--out", default=OUT)
+    ap.add_argument("--note", default="", help="a sentence for the header (e.g. the machine's "
+                    "load during the runs)")
+    a = ap.parse_args(argv)
+    runs = QUICK if a.quick else {c: RUNS[c] for c in a.only}
+    res = {"cases": {}, "slopes": {}, "note": a.note}
+    res["table5"] = table5_ratios()
+    extra = {} if a.quick else moving_rows()
+    with tempfile.TemporaryDirectory() as work:
+        for case, items in runs.items():
+            rows = []
+            for name, args, N in items:
+                ours = {}
+                for k in KSPS:
+                    r = run(name, args, k, work, a.from_dir)
+                    print(f"{name} {k}: " + (f"failed {r['failed']}" if "failed" in r else
+                          f"{r['wall_time_s']:.1f} s, {r['iterations_mean']:.1f} its"), flush=True)
+                    if "failed" not in r:
+                        ours[k] = r
+                rows.append({"N": N, "ours": ours})
+            for N, r in extra.get(case, []):
+                rows.append({"N": N, "ours": {"gmres": r}})
+            rows.sort(key=lambda r: r["N"] or 0)
+            res["cases"][case] = rows
+            g = [(r["ours"]["gmres"]["n_fluid_initial"], r["ours"]["gmres"]["wall_time_s"],
+                  r["ours"]["gmres"]["steps"]) for r in rows if "gmres" in r["ours"]]
+            if case in SEED and len(g) > 1:
+                Ns = sorted(SEED[case])
+                n_, t_, k_ = (np.array(v, float) for v in zip(*g))
+                res["slopes"][case] = {"ours": slope(n_, t_), "N_ours": [int(n) for n in n_],
+                                       "ours_per_step": slope(n_, t_ / k_),
+                                       "steps_slope": slope(n_, k_),
+                                       "seed": slope(Ns, [SEED[case][n][0] for n in Ns])}
+        res["explain"] = explain(work, a.quick)
+    write_results(a.out, "seed_tables_quick" if a.quick else "seed_tables", res, tables(res, a.quick))
+
+
+if __name__ == "__main__":
+    main()
