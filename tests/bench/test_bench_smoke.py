@@ -65,3 +65,48 @@ def test_solver_options_quick(tmp_path):
     assert len(res["rows"]) == 8
     for r in res["rows"]:
         assert r["fallbacks"] == 0 and r["front_max_diff"] < 1e-3     # rtol 1e-6 vs 1e-10
+
+
+def test_pareto_quick(tmp_path):
+    """The time-against-error sweep's subset: every problem gets a table, a figure and a
+    non-empty Pareto front; the default GMRES+ILU(0) converges on every quick problem."""
+    p = subprocess.run([sys.executable, "bench/pareto.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=400)
+    assert p.returncode == 0, p.stdout + p.stderr
+    res = json.loads((tmp_path / "pareto_quick.json").read_text())
+    assert set(res["problems"]) == {"still_water", "manufactured", "dam_break_a", "dam_break_b"}
+    for name, d in res["problems"].items():
+        n_res = len({r["n"] for r in d["rows"]})
+        assert len(d["rows"]) == 12 * n_res and d["front"], name
+        assert (tmp_path / d["figure"]).exists()
+        assert all("error" in r for r in d["rows"] if (r["ksp"], r["pc"]) == ("gmres", "ilu")), name
+    assert "Pareto front" in (tmp_path / "pareto_quick.md").read_text()
+
+
+def test_seed_tables_quick(tmp_path):
+    """Tables 7-9's runner on a tiny dam break: a row with all three methods and their ratios,
+    and the restart-length and row-scaling runs that explain the rankings."""
+    p = subprocess.run([sys.executable, "bench/seed_tables.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    res = json.loads((tmp_path / "seed_tables_quick.json").read_text())
+    row = res["cases"]["dam_break"][0]
+    assert set(row["ours"]) == {"gmres", "bcgs", "cgs"}
+    assert len(res["explain"]) == 15
+    # every variant either converged or names PETSc's reason (unequilibrated, unpreconditioned
+    # CGS diverges); with ILU(0) all of them converge
+    assert all(("iterations" in r) != ("failed" in r) for r in res["explain"])
+    assert all("iterations" in r for r in res["explain"] if r["pc"] == "ilu")
+    assert "Table 7" in (tmp_path / "seed_tables_quick.md").read_text()
+
+
+def test_recommended_quick(tmp_path):
+    """The acceptance comparison's runner: the default and its two alternatives run, and the
+    table compares each with the default and with the seed's GMRES time."""
+    p = subprocess.run([sys.executable, "bench/recommended.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = json.loads((tmp_path / "recommended_quick.json").read_text())["rows"]
+    assert [r["name"] for r in rows] == ["db100_ilu", "db100_bcgs", "db100_amg"]
+    assert all(r["steps"] > 1 and r["fallbacks"] == 0 for r in rows)
+    assert "vs seed GMRES" in (tmp_path / "recommended_quick.md").read_text()
