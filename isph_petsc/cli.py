@@ -12,9 +12,10 @@ import sys
 from .config import COMMON_PARAMS, ConfigError, flags_with_values, parse_params
 from .petsc_setup import split_petsc_args
 
-RUN_FLAGS = {"--output", "--summary", "--restart", "--checkpoint-interval"}
+RUN_FLAGS = {"--output", "--summary", "--restart", "--checkpoint-interval", "--retry-half-dt"}
 USAGE = ("usage: isph-petsc run CASE [--PARAM VALUE ...] [--output FILE.h5] [--summary FILE.json] "
-         "[--checkpoint-interval S] [--restart FILE.checkpoint.h5] [--quiet] [PETSc options]\n       isph-petsc cases\n       isph-petsc plot FILE.h5 "
+         "[--checkpoint-interval S] [--restart FILE.checkpoint.h5] [--retry-half-dt N] [--quiet] "
+         "[PETSc options]\n       isph-petsc cases\n       isph-petsc plot FILE.h5 "
          "[--out DIR]")
 
 
@@ -48,7 +49,8 @@ def cmd_cases():
     print("run options: --output FILE.h5 (default results/CASE.h5), --summary FILE.json "
           "(default beside the output), --checkpoint-interval SECONDS (simulated; default "
           "t_end/10, 0 = none; written to FILE.checkpoint.h5), --restart FILE.checkpoint.h5, "
-          "--quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
+          "--retry-half-dt N (a step that blows up or whose solve fails is taken again with half "
+          "the dt, up to N times; default 0), --quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
     return 0
 
 
@@ -65,7 +67,7 @@ def cmd_run(argv):
     params_def = _case_params(case)
     app, petsc = split_petsc_args(argv[1:], flags_with_values(params_def) | RUN_FLAGS)
     run_opts = {"output": os.path.join("results", f"{name}.h5"), "summary": None, "quiet": False,
-                "restart": None, "checkpoint-interval": None}
+                "restart": None, "checkpoint-interval": None, "retry-half-dt": "0"}
     rest = []
     i = 0
     while i < len(app):
@@ -103,6 +105,11 @@ def cmd_run(argv):
                                   "give the simulated seconds between checkpoints (>= 0; 0 = "
                                   "none)")
         restart = run_opts["restart"]    # read whole before the run writes its own checkpoints
+        retry = run_opts["retry-half-dt"]
+        if not (retry.isdigit() and int(retry) <= 10):
+            raise ConfigError(f"--retry-half-dt {retry!r}: give how many times a failed step may "
+                              "be retried with half the time step (an integer 0-10)")
+        retry = int(retry)
     except ConfigError as e:
         return _err(str(e))
     from .petsc_setup import init_petsc
@@ -111,7 +118,7 @@ def cmd_run(argv):
     from .runner import SimulationError, run
     try:
         s = run(case, params, out, summary, quiet=run_opts["quiet"], restart=restart,
-                checkpoint_interval=chk)
+                checkpoint_interval=chk, retry_half_dt=retry)
     except ConfigError as e:
         return _err(str(e))
     except (PressureSolveError, SimulationError) as e:     # decided on all ranks together

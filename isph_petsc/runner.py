@@ -15,7 +15,7 @@ from .output import RunWriter
 from .parallel import Decomposition
 from .petsc_setup import unused_options, user_options
 from .pressure_system import Numerics
-from .pressure import SolveStats
+from .pressure import PressureSolveError, SolveStats
 from .stepper import StageTimer, Stepper
 
 
@@ -118,18 +118,53 @@ def _fmt_eta(seconds):
     return f"{m}m{s:02d}s" if m else f"{s}s"
 
 
+# why a stage leaves a non-finite value, and what to try (failure messages name the stage)
+LIKELY_CAUSE = {
+    "viscosity": "two particles (nearly) on top of each other, or --nu too large for dt",
+    "predict": "the velocity was already infinite after the previous step, or a wall law "
+               "returned a non-finite velocity",
+    "pressure": "a non-finite source term (velocities of the previous step) or an empty or "
+                "singular row in the pressure matrix",
+    "correct": "a pressure gradient over a degenerate neighbourhood (a particle thrown out of "
+               "the fluid, or a collapsed pair) or a time step too large for the flow",
+    "wall_guard": "a particle pushed back from a wall with a non-finite velocity",
+    "shift": "the shifting displacement of a particle with a degenerate neighbourhood",
+}
+
+
+def check_finite(stepper, decomp, step, tnow, dt, limit):
+    """Raises SimulationError naming the first stage (over all ranks) that left a non-finite
+    value in this step (collective)."""
+    order = list(LIKELY_CAUSE)
+    local = order.index(stepper.bad_stage) if stepper.bad_stage in order else len(order)
+    first = int(decomp.allmin(local))
+    if first < len(order):
+        stage = order[first]
+        raise SimulationError(
+            f"the flow blew up at step {step}, t = {tnow:.6g} s: non-finite values after the "
+            f"'{stage}' stage; dt was {dt:.3g} s ({limit}). Likely cause: {LIKELY_CAUSE[stage]}. "
+            "Try a smaller --courant or --dt, or --retry-half-dt N to retry such a step with "
+            "half the time step.")
+
+
 def run(case, params, output, summary_path=None, quiet=False, comm=None, restart=None,
-        checkpoint_interval=None):
+        checkpoint_interval=None, retry_half_dt=0):
     """Runs ``case`` with ``params``; writes HDF5 to ``output`` and the summary JSON; returns
     the summary dict. Raises ConfigError for bad input, PressureSolveError if a solve fails and
     SimulationError on a blow-up (the partial output is then kept as FILE.partial with status
     'failed'). Checkpoints go to FILE.checkpoint.h5 every ``checkpoint_interval`` seconds of
     simulated time (default t_end / 10; 0: none) and at the end; ``restart``: a checkpoint
     to continue from (any number of ranks; the output then holds the histories from t = 0
-    and the snapshots from the restart on)."""
+    and the snapshots from the restart on). ``retry_half_dt``: a step that blows up or whose
+    pressure solve fails is taken again with half the time step, up to this many times (one
+    rank only)."""
     from .pressure import PressureSolver
     from petsc4py import PETSc
     comm = comm or PETSc.COMM_WORLD
+    if retry_half_dt and comm.getSize() > 1:
+        raise ConfigError(f"--retry-half-dt {retry_half_dt}: works on one rank only for now (a "
+                          "distributed step moves particles between ranks); run without it or "
+                          "on one rank")
     wall0 = time.perf_counter()
     timer = StageTimer()
     root = comm.getRank() == 0
@@ -186,6 +221,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     step_rows = []
     lost = 0
     last_lost_warning = 0
+    retried = []          # steps taken again with half the time step (--retry-half-dt)
 
     def record(step, tnow, stats):
         stats_all.append(stats)
@@ -247,17 +283,30 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             dt, limit = time_step(scene, ps, stepper.fluid, decomp)
             if tnow + dt > scene.t_end:
                 dt = scene.t_end - tnow
-            stats = stepper.advance(dt, step + 1, tnow)
+            saved = stepper.save_state() if retry_half_dt else None
+            halvings = 0
+            while True:
+                try:
+                    stats = stepper.advance(dt, step + 1, tnow)
+                    check_finite(stepper, decomp, step + 1, tnow + dt, dt, limit)
+                    break
+                except (SimulationError, PressureSolveError) as e:
+                    if halvings >= retry_half_dt:
+                        if halvings:
+                            raise type(e)(f"{e} (the step failed also with dt halved {halvings} "
+                                          f"time(s), to {dt:.3g} s)") from None
+                        raise
+                    stepper.restore_state(saved)
+                    halvings += 1
+                    dt *= 0.5
+                    limit = f"retry {halvings} with dt/2"
+                    retried.append(step + 1)
+                    log(f"warning: step {step + 1} failed ({e}); --retry-half-dt: taking it again "
+                        f"with dt = {dt:.3g} s")
             step += 1
             tnow += dt
             ps = scene.particles
             fl = stepper.fluid
-            own = ps.owned_mask()
-            finite = bool(np.isfinite(ps.x[fl & own]).all() and np.isfinite(ps.u[fl & own]).all())
-            if not decomp.allmin(int(finite)):
-                raise SimulationError(
-                    f"the flow blew up at step {step}, t = {tnow:.6g} s (non-finite velocity or "
-                    f"position); dt was {dt:.3g} s ({limit}). Try a smaller --courant or --dt.")
             if dt < DT_COLLAPSE * dt_gravity and tnow < scene.t_end * (1 - 1e-12):
                 umax_now = fluid_speed_max(ps, fl, decomp)
                 raise SimulationError(
@@ -347,7 +396,9 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             "density_error_max": float(max(r["density_error_max"] for r in step_rows)),
             "wall_guard_moves": int(sum(r.get("wall_guard_moves", 0) for r in step_rows)),
             "lost_particles": lost,
-            "u_max": float(max(r["u_max"] for r in step_rows))}
+            "u_max": float(max(r["u_max"] for r in step_rows)),
+            "retry_half_dt": retry_half_dt, "retries": len(retried),
+            "retried_steps": sorted(set(retried))[:100]}
     if decomp.size > 1:
         summary["decomposition"] = {"axis": "xy"[decomp.axis], "rebuilds": decomp.rebuilds,
                                     "recuts": decomp.recuts,

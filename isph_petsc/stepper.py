@@ -98,6 +98,7 @@ class Stepper:
         self.last_stats = None
         self.step_info = {}
         self.probe_values = {}
+        self.bad_stage = None
         self.stages = self.stage_list()
 
     def stage_list(self):
@@ -119,6 +120,34 @@ class Stepper:
         if s.probes:
             out.append("probes")
         return out
+
+    def _check(self, stage, *arrays):
+        if self.bad_stage is None and not all(np.isfinite(a).all() for a in arrays):
+            self.bad_stage = stage
+
+    def save_state(self):
+        """Everything a step changes, so that the step can be taken again (one rank: a
+        distributed step also moves particles between ranks)."""
+        ps = self.scene.particles
+        return {"particles": ps.take(np.arange(len(ps))), "rho_star": self.rho_star.copy(),
+                "attrs": {k: getattr(self, k) for k in self._STEP_ATTRS},
+                "laws": [law.warm_state() if hasattr(law, "warm_state") else None
+                         for _, law in self.wall_groups]}
+
+    def restore_state(self, saved):
+        """Back to ``save_state``'s moment; ``saved`` stays valid for another restore."""
+        saved_ps = saved["particles"]
+        self.scene.particles = saved_ps.take(np.arange(len(saved_ps)))
+        self.rho_star = saved["rho_star"].copy()
+        for k, v in saved["attrs"].items():
+            setattr(self, k, v)
+        for (_, law), w in zip(self.wall_groups, saved["laws"]):
+            if w is not None:
+                law.set_warm_state(w)
+
+    # attributes a step replaces (never changes in place), restored by reference
+    _STEP_ATTRS = ("nbr", "nbr_x", "last_system", "last_stats", "warm_start", "step_info",
+                   "probe_values")
 
     def _timed(self, name, t0):
         t1 = time.perf_counter()
@@ -298,9 +327,12 @@ class Stepper:
 
     # ------------------------------------------------------------------ one step
     def advance(self, dt, step, time_now):
-        """One projection step from t = time_now to time_now + dt (collective)."""
+        """One projection step from t = time_now to time_now + dt (collective). Sets
+        ``bad_stage``: the first stage that left a non-finite value on this rank, or None (the
+        runner reduces it over the ranks)."""
         s, ps = self.scene, self.scene.particles
         fl = self.fluid
+        self.bad_stage = None
         t = time.perf_counter()
         x_n = ps.x.copy()
         u_n = ps.u.copy()
@@ -314,11 +346,13 @@ class Stepper:
             viscous_acceleration(ps.x, ps.vol, ps.u, fl, self.nbr[0], self.nbr[1], self.h,
                                  self.kernel, s.nu, visc)
             acc[fl] += visc[fl]
+            self._check("viscosity", visc[fl])
             t = self._timed("viscosity", t)
         ustar = ps.u + dt * acc           # fluid; walls: U^n + dt g (Neumann data, design 3)
         d = ps.kind == DUMMY
         ustar[d] = ustar[ps.parent[d]]
         ps.x[fl] = x_n[fl] + dt * ustar[fl]
+        self._check("predict", ustar[fl])
         wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; zero for fixed walls
         t = self._timed("predict", t)
         if self.wall_groups:
@@ -375,6 +409,7 @@ class Stepper:
         t = self._solve(t, ustar_src, wall_vel, dt, s.gamma,
                         f"at step {step}, t = {time_now + dt:.6g} s, ", rho_src,
                         low_order=near if s.numerics.surface_linear else None)
+        self._check("pressure", ps.p)
         grad = np.zeros((len(ps), 2))
         nbad = np.zeros(1, np.int64)
         pg = np.maximum(ps.p, 0.0) if s.clamp_negative_pressure else ps.p
@@ -392,11 +427,13 @@ class Stepper:
         ps.x[fl] = x_n[fl] + 0.5 * dt * (u_n[fl] + ps.u[fl])
         for m, _ in self.wall_groups:
             ps.u[m] = wall_vel[m]          # the walls' U^{n+1} is next step's U^n
+        self._check("correct", ps.u[fl], ps.x[fl])
         t = self._timed("correct", t)
         info = {"uncorrected_gradients": int(nbad[0])}
         if self.has_walls:
             info["wall_guard_moves"] = int(wall_guard(ps.x, ps.u, ps.kind, ps.normal, wall_vel,
                                                       self.nbr[0], self.nbr[1], 0.5 * s.dx))
+            self._check("wall_guard", ps.u[fl], ps.x[fl])
             t = self._timed("wall_guard", t)
         self.halo(ps.x, ps.u)       # shifting and the probes read the neighbours' new state
         t = time.perf_counter()
@@ -412,6 +449,7 @@ class Stepper:
                                      self.nbr[1], self.h, self.kernel, MIN_CORRECTION_DET, du)
             ps.u[fl] += du[fl]
             ps.x[fl] += shift[fl]
+            self._check("shift", ps.u[fl], ps.x[fl])
             t = self._timed("shift", t)
             self.halo(ps.x, ps.u)
             t = time.perf_counter()
