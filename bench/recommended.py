@@ -16,6 +16,8 @@ import subprocess
 import sys
 import tempfile
 
+import numpy as np
+
 from results_io import write_results
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -24,6 +26,19 @@ SEED_GMRES_S = 2082.2
 RUNS = [("db100_ilu", "default: GMRES(30) + ILU(0), rtol 1e-6", []),
         ("db100_bcgs", "BiCGStab + ILU(0)", ["-ksp_type", "bcgs"]),
         ("db100_amg", "GMRES + BoomerAMG", ["-pc_type", "hypre", "-pc_hypre_type", "boomeramg"])]
+
+
+def slowest_solve(h5path):
+    """The run's longest pressure solve (from FILE.h5's /solver rows), or None without it."""
+    if not os.path.exists(h5path):
+        return None
+    import h5py
+    with h5py.File(h5path) as f:
+        g = f["solver"]
+        k = int(np.argmax(g["solve_time_s"][...]))
+        return {"step": int(g["step"][k]), "time_s": float(g["time"][k]),
+                "iterations": int(g["iterations"][k]), "solve_time_s": float(g["solve_time_s"][k]),
+                "relative_residual": float(g["residual_norm"][k] / g["rhs_norm"][k])}
 
 
 def main(argv=None):
@@ -49,6 +64,7 @@ def main(argv=None):
                 path = os.path.join(work, name + ".summary.json")
             with open(path) as f:
                 s = json.load(f)
+            slowest = slowest_solve(path.replace(".summary.json", ".h5"))
             st, m = s["stage_times_s"], s["metrics"]
             rows.append({"name": name, "what": what, "command": "isph-petsc " + " ".join(cmd),
                          "wall_time_s": s["wall_time_s"], "steps": s["steps"],
@@ -59,7 +75,7 @@ def main(argv=None):
                          "fallbacks": s["solver"]["direct_fallbacks"],
                          "lost": s.get("time_stepping", {}).get("lost_particles", 0),
                          "impact_time_diff": m.get("impact_time_diff"),
-                         "plateau_diff_rel": m.get("plateau_diff_rel")})
+                         "plateau_diff_rel": m.get("plateau_diff_rel"), "slowest_solve": slowest})
             print(f"{what}: {s['wall_time_s']:.1f} s", flush=True)
     base = rows[0]["wall_time_s"]
     L = ["# Recommended default on dam break b" + (" (quick)" if a.quick else ", 100x200 to t sqrt(g/h) = 8"),
@@ -76,6 +92,13 @@ def main(argv=None):
                  f"{r['ksp_solve_s']:.0f} | {r['setup_s']:.0f} | {r['pressure_rows_s']:.0f} | "
                  f"{r['iterations_mean']:.1f} / {r['iterations_max']} | {r['fallbacks']} | {r['lost']} | "
                  f"{'-' if imp is None else f'{imp:+.3f}'} | {'-' if pl is None else f'{100 * pl:+.1f} %'} |")
+    L.append("")
+    for r in rows:
+        w = r["slowest_solve"]
+        if w:
+            L.append(f"- {r['what']}: longest solve at step {w['step']} (t = {w['time_s']:.4g} s), "
+                     f"{w['iterations']} iterations, {w['solve_time_s']:.1f} s, KSP residual norm "
+                     f"{w['relative_residual']:.2g} of ||b||.")
     write_results(a.out, "recommended_quick" if a.quick else "recommended", {"rows": rows},
                   "\n".join(L) + "\n")
 
