@@ -223,7 +223,20 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     last_lost_warning = 0
     retried = []          # steps taken again with half the time step (--retry-half-dt)
 
+    def check_options():
+        # every PETSc option given must have been read by the first pressure solve (PC set-up
+        # included); one that was not is a typo or does not fit the chosen method
+        unused = [o for o in unused_options() if not o.startswith("-isph_fallback_")]
+        if unused:
+            raise ConfigError(
+                f"PETSc option(s) {' '.join(unused)} given but not read by any PETSc object in "
+                f"the first pressure solve (ksp {solver.ksp_type}, pc {solver.pc_type}): "
+                "misspelt, or not an option of this method or preconditioner. Check the "
+                "spelling (-help lists PETSc's options); the run was stopped there.")
+
     def record(step, tnow, stats):
+        if not stats_all:
+            check_options()
         stats_all.append(stats)
         solve_rows.append({**stats.as_dict(), "step": step, "time": tnow})
         writer.append_solve(step, tnow, stats)

@@ -49,13 +49,26 @@ def test_bad_input_is_reported_clearly(tmp_path, args, code, message):
             assert f["meta"].attrs["status"].startswith("failed")
 
 
-def test_unused_petsc_option_is_reported(tmp_path):
+@pytest.mark.parametrize("opts,unused", [
+    (["-ksp_rtoll", "1e-3"], "-ksp_rtoll"),                                  # a typo
+    (["-ksp_type", "bcgs", "-ksp_gmres_restart", "60"], "-ksp_gmres_restart"),  # wrong method
+    (["-pc_type", "jacobi", "-pc_factor_levels", "1"], "-pc_factor_levels")])   # wrong PC
+def test_unused_petsc_option_stops_the_run(tmp_path, opts, unused):
+    p = run_cli(["run", "dam_break", "--dx", "0.06", "--output", str(tmp_path / "o.h5"), "--quiet",
+                 *opts])
+    assert p.returncode == 2, p.stderr
+    assert f"PETSc option(s) {unused} given but not read" in p.stderr
+    assert p.stderr.count("error:") == 1
+    assert not (tmp_path / "o.h5").exists() and not (tmp_path / "o.summary.json").exists()
+
+
+def test_petsc_options_read_later_are_not_flagged(tmp_path):
+    # -ksp_converged_reason and the hypre options are read in the solve and the PC set-up
     p = run_cli(["run", "still_water", "--ny", "20", "--output", str(tmp_path / "o.h5"), "--quiet",
-                 "-ksp_rtoll", "1e-3"])
-    assert p.returncode == 0
-    assert "never used (misspelt?): -ksp_rtoll" in p.stderr
-    s = json.loads((tmp_path / "o.summary.json").read_text())
-    assert s["unused_petsc_options"] == ["-ksp_rtoll"]
+                 "-ksp_converged_reason", "-pc_type", "hypre", "-pc_hypre_type", "boomeramg",
+                 "-pc_hypre_boomeramg_strong_threshold", "0.5"])
+    assert p.returncode == 0, p.stderr
+    assert "not read" not in p.stderr
 
 
 def test_cases_lists_parameters_and_defaults():
