@@ -33,6 +33,15 @@ BAD = [
     (["run", "dam_break", "--w", "1.0"], 2, "must be longer than the column"),
     (["run", "dam_break", "--preset", "c"], 2, "--preset 'c': must be one of a, b"),
     (["run", "dam_break", "--dx", "0.007"], 2, "not a whole number of particle spacings"),
+    (["run", "dam_break", "--dx", "0"], 2, "--dx 0.0: must be > 0 m"),
+    (["run", "dam_break", "--h", "2", "--tank-height", "1"], 2,
+     "--tank-height 1 m is below the column height --h 2 m"),
+    (["run", "sloshing", "--depth", "2"], 2, "--depth 2 m must be below the tank --height"),
+    (["run", "solitary_wave", "--ny", "1"], 2, "--ny 1: must be >= 4"),
+    (["run", "still_water", "--snapshot-every", "0"], 2, "--snapshot-every 0.0: must be > 0 s"),
+    (["run", "still_water", "--checkpoint-interval", "-1"], 2, "--checkpoint-interval '-1'"),
+    (["run", "still_water", "--retry-half-dt", "11"], 2, "--retry-half-dt '11'"),
+    (["run", "still_water", "--restart", "/nonexistent.checkpoint.h5"], 2, "/nonexistent.checkpoint.h5"),
 ]
 
 
