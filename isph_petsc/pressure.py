@@ -175,12 +175,19 @@ class PressureSolver:
         for v in (b, x, r):
             v.destroy()
         if reason < 0:
+            if self.fallback:
+                hint = ("The direct LU fallback failed too, so the matrix is singular or the "
+                        "source is not finite: the flow has likely blown up already (see the "
+                        "previous steps' warnings and u_max); a smaller time step or "
+                        "--retry-half-dt N may help.")
+            else:
+                hint = ("Try a stronger preconditioner (-pc_type ilu or hypre), a larger "
+                        "-ksp_max_it, a looser -ksp_rtol, or the direct LU fallback (on unless "
+                        "-isph_no_direct_fallback).")
             raise PressureSolveError(
                 f"pressure solve {where}did not converge: {stats.reason_name} after "
                 f"{stats.iterations} iterations (residual {stats.residual_norm:.3e}, "
-                f"||b|| {stats.rhs_norm:.3e}, ksp {self.ksp_type}, pc {self.pc_type}). "
-                "Try a stronger preconditioner (-pc_type ilu or hypre), a larger -ksp_max_it, "
-                "or a looser -ksp_rtol.")
+                f"||b|| {stats.rhs_norm:.3e}, ksp {self.ksp_type}, pc {self.pc_type}). " + hint)
         return sol, stats
 
     def _direct_solve(self, A, b, x, r):
