@@ -110,3 +110,20 @@ def test_recommended_quick(tmp_path):
     assert [r["name"] for r in rows] == ["db100_ilu", "db100_bcgs", "db100_amg"]
     assert all(r["steps"] > 1 and r["fallbacks"] == 0 for r in rows)
     assert "vs seed GMRES" in (tmp_path / "recommended_quick.md").read_text()
+
+
+def test_stress_quick(tmp_path):
+    """The stress suite's short versions: every scenario is judged on its stated criteria. Still
+    water (500 steps, and a 20 %-jittered start) must pass them all, and a solver capped at 5
+    iterations must be caught both ways (LU fallbacks counted; without them exit 3 naming
+    DIVERGED_MAX_IT). The coarse dam breaks and sloshing runs are reported, not asserted: their
+    pass or fail is the suite's finding."""
+    p = subprocess.run([sys.executable, "bench/stress.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = {r["name"]: r for r in json.loads((tmp_path / "stress_quick.json").read_text())["rows"]}
+    for name in ("still_water_500_steps", "still_water_jitter_0.2", "ksp_max_it_5_with_fallback",
+                 "ksp_max_it_5_no_fallback"):
+        assert rows[name]["passed"], rows[name]["criteria"]
+    assert all(r["criteria"] for r in rows.values())
+    assert "| scenario | criterion | measured | pass |" in (tmp_path / "stress_quick.md").read_text()

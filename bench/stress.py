@@ -1,0 +1,244 @@
+"""Stability stress suite (issue 7, item 1): each scenario runs the command line and passes or
+fails on stated physical criteria, read from its summary and HDF5 output.
+
+Criteria (every scenario): the run ends at t_end with exit 0 (no NaN, no collapse of the time
+step), and lost particles are at most 1 % of the fluid (volume within 1 %). Then per scenario:
+
+* still water (hydrostatic): pressure within 1 % of rho g h of the hydrostatic value at the end;
+  no particle lost; largest speed of any step below 1e-3 sqrt(g h) (spurious flow); mean
+  height of the free-surface particles within 0.1 dx of its start (surface drift).
+* jittered still water: no energy created, E(t) - E(0) <= 1e-3 of rho g A h / 2 (A the water's
+  area; E = kinetic + potential energy of the fluid particles); the last snapshot's 99th
+  percentile speed below 0.05 sqrt(g h) (the jitter relaxes, it does not grow).
+* dam break (fixed step sweep): no energy created, E(t) - E(0) <= 1 % of the potential energy
+  the collapse can release, rho g A (h - A / w) / 2.
+* sloshing (fixed step sweep and 20 forcing periods): the walls feed energy in, so the bound is
+  on speeds: the 99th percentile particle speed in every snapshot below 2 sqrt(g d), twice the
+  long-wave speed of the fill (a runaway spray particle shows in u_max, reported, not here).
+* solver failure: -ksp_max_it 5 must be caught: with the LU fallback the run completes and
+  counts every fallback; without it (-isph_no_direct_fallback) the run stops with exit 3 and a
+  message naming DIVERGED_MAX_IT.
+
+The nominal Courant numbers are C = dt u_ref / dx with u_ref = 2 sqrt(g h) for the dam break
+(the surge front's speed) and sqrt(g d) for sloshing; C95 is the 95th percentile over the steps
+of dt u_max / dx, with u_max the fastest particle.
+
+    python bench/stress.py                 # every scenario (about 40 min, one core)
+    python bench/stress.py --quick         # short versions (about 1.5 min)
+    python bench/stress.py --keep-dir DIR  # keep the outputs in DIR; reuse those already there
+
+Writes bench/results/stress{,_quick}.{json,md}.
+"""
+import argparse
+import math
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import h5py
+import numpy as np
+
+from results_io import write_results
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "bench", "results")
+G = 9.81
+FLUID = 0
+
+
+def scenarios(quick):
+    """(name, kind, command arguments, extra) per scenario."""
+    out = []
+    steps = 500 if quick else 10000
+    out.append((f"still_water_{steps}_steps", "still",
+                ["still_water", "--ny", "20", "--dt", "0.0025", "--t-end", repr(steps * 0.0025),
+                 "--snapshot-every", repr(steps * 0.0025 / 20)], {"h": 0.5}))
+    for j in ((0.2,) if quick else (0.1, 0.2, 0.3)):
+        n = 100 if quick else 400
+        out.append((f"still_water_jitter_{j:g}", "jitter",
+                    ["still_water", "--ny", "20", "--jitter", f"{j:g}", "--dt", "0.0025",
+                     "--t-end", repr(n * 0.0025), "--snapshot-every", repr(n * 0.0025 / 20)],
+                    {"h": 0.5}))
+    h_b = 0.6
+    for n in ((10,) if quick else (20, 40)):
+        for ds in ((0.008, 0.032) if quick else (0.008, 0.016, 0.024, 0.032)):
+            t_end = (4.0 if quick else 8.0) * math.sqrt(h_b / G)
+            out.append((f"dam_break_{n}_dtstar_{ds:g}", "dam",
+                        ["dam_break", "--dx", repr(h_b / n), "--dt-star", f"{ds:g}", "--t-end",
+                         repr(t_end), "--checkpoint-interval", "0"],
+                        {"h": h_b, "l": 1.2, "w": 5.366 * h_b, "n": n, "C": 2 * ds * n}))
+    d = 0.12
+    for ny in ((10,) if quick else (10, 20)):
+        for ds in ((0.008, 0.032) if quick else (0.008, 0.016, 0.032)):
+            out.append((f"sloshing_{ny}_dtstar_{ds:g}", "slosh",
+                        ["sloshing", "--ny", str(ny), "--dt-star", f"{ds:g}", "--t-end",
+                         "1.5" if quick else "3", "--checkpoint-interval", "0"],
+                        {"d": d, "C": ds * ny}))
+    if not quick:
+        # snapshots every 0.075 s as in the 3 s runs (the speed criterion reads snapshots)
+        out.append(("sloshing_long", "slosh", ["sloshing", "--ny", "20", "--t-end", "30",
+                                               "--snapshot-every", "0.075"],
+                    {"d": d, "C": 0.008 * 20}))
+        out.append(("solitary_wave_18", "solitary", ["solitary_wave", "--ny", "18"], {}))
+    out.append(("ksp_max_it_5_with_fallback", "fallback",
+                ["dam_break", "--dx", "0.06", "--t-end", "0.1", "-ksp_max_it", "5"], {}))
+    out.append(("ksp_max_it_5_no_fallback", "nofallback",
+                ["dam_break", "--dx", "0.06", "--t-end", "0.1", "-ksp_max_it", "5",
+                 "-isph_no_direct_fallback"], {}))
+    return out
+
+
+def run(name, args, work, keep_dir):
+    if keep_dir and os.path.exists(os.path.join(keep_dir, name + ".summary.json")):
+        return 0, "", os.path.join(keep_dir, name + ".h5")
+    out = os.path.join(keep_dir or work, name + ".h5")
+    p = subprocess.run([sys.executable, "-m", "isph_petsc", "run", *args, "--output", out,
+                        "--quiet"], cwd=ROOT, capture_output=True, text=True)
+    return p.returncode, p.stderr, out
+
+
+def energies(path):
+    """Kinetic + potential energy per unit thickness of the fluid particles in every snapshot,
+    the 99th-percentile and largest speed, and the mean height of the free-surface particles."""
+    with h5py.File(path) as f:
+        rho0 = float(f["meta"].attrs["rho0"])
+        dx = float(f["meta"].attrs["dx"])
+        out = {"time": [], "E": [], "p99": [], "umax": [], "surface": []}
+        for k in sorted(f["snapshots"]):
+            g = f["snapshots"][k]
+            fl = g["kind"][...] == FLUID
+            x, u = g["position"][...][fl], g["velocity"][...][fl]
+            m = rho0 * dx * dx
+            speed = np.sqrt((u ** 2).sum(axis=1))
+            out["time"].append(float(g.attrs["time"]))
+            out["E"].append(float(m * np.sum(0.5 * speed ** 2 + G * x[:, 1])))
+            out["p99"].append(float(np.percentile(speed, 99)))
+            out["umax"].append(float(speed.max()))
+            fs = g["free_surface"][...][fl].astype(bool)
+            out["surface"].append(float(x[fs, 1].mean()) if fs.any() else math.nan)
+        steps = f["steps"]
+        cn = steps["dt"][...] * steps["u_max"][...] / dx
+    return {k: np.array(v) for k, v in out.items()}, dx, rho0, cn
+
+
+def judge(kind, extra, rc, err, path):
+    """[(criterion, measured, passed)] and a few figures."""
+    crit = []
+    if kind == "fallback" or kind == "nofallback":
+        if kind == "nofallback":
+            m = re.search(r"did not converge: (\w+) after (\d+)", err)
+            crit.append(("stops with exit 3 naming the reason", f"exit {rc}, "
+                         f"{m.group(1) if m else err.strip()[-80:]}",
+                         rc == 3 and m is not None and m.group(1) == "DIVERGED_MAX_IT"))
+            return crit, {}
+        s = json.load(open(os.path.splitext(path)[0] + ".summary.json"))
+        fb, n = s["solver"]["direct_fallbacks"], s["steps"]
+        crit.append(("completes, every failed solve counted as an LU fallback",
+                     f"exit {rc}, {fb} fallbacks in {n} solves", rc == 0 and fb > 0))
+        return crit, {"fallbacks": fb}
+    crit.append(("ends at t_end, exit 0 (no NaN, no collapse)", f"exit {rc}"
+                 + (f": {err.strip().splitlines()[-1][:120]}" if rc and err.strip() else ""), rc == 0))
+    if rc != 0:
+        return crit, {}
+    s = json.load(open(os.path.splitext(path)[0] + ".summary.json"))
+    ts = s.get("time_stepping", {})
+    lost = ts.get("lost_particles", 0)
+    n0 = s["n_fluid"] + lost
+    crit.append(("lost particles <= 1 % of the fluid", f"{lost} ({100 * lost / n0:.2f} %)",
+                 lost <= 0.01 * n0))
+    e, dx, rho0, cn = energies(path)
+    figs = {"u_max": ts.get("u_max"), "C95": float(np.percentile(cn, 95)) if cn.size else None,
+            "steps": s["steps"], "wall_time_s": s["wall_time_s"],
+            "lost": lost, "density_error_rms_mean": ts.get("density_error_rms_mean")}
+    if kind == "still":
+        h = extra["h"]
+        perr = s["metrics"]["p_error_max_rel"]
+        crit.append(("|p - rho g (h - y)| <= 1 % rho g h at the end", f"{perr:.2e}", perr <= 0.01))
+        crit.append(("no particle lost", str(lost), lost == 0))
+        um = max(float(e["umax"].max()), ts.get("u_max", 0.0))     # every step's fastest
+        crit.append(("max speed < 1e-3 sqrt(g h)", f"{um:.2e} m/s = {um / math.sqrt(G * h):.1e} "
+                     "sqrt(g h)", um < 1e-3 * math.sqrt(G * h)))
+        drift = abs(e["surface"][-1] - e["surface"][0]) / dx
+        crit.append(("free-surface drift < 0.1 dx", f"{drift:.3f} dx", drift < 0.1))
+        figs.update(surface_drift_dx=drift, p_error=perr, max_speed=um)
+    elif kind == "jitter":
+        h = extra["h"]
+        area = s["n_fluid"] * dx * dx
+        scale = rho0 * G * area * h / 2
+        gain = float((e["E"] - e["E"][0]).max() / scale)
+        crit.append(("E(t) - E(0) <= 1e-3 rho g A h / 2", f"{gain:+.2e}", gain <= 1e-3))
+        p99 = float(e["p99"][-1])
+        crit.append(("last p99 speed < 0.05 sqrt(g h)", f"{p99 / math.sqrt(G * h):.2e} sqrt(g h)",
+                     p99 < 0.05 * math.sqrt(G * h)))
+        figs.update(energy_gain=gain, p99_end=p99)
+    elif kind == "dam":
+        h, l, w = extra["h"], extra["l"], extra["w"]
+        area = l * h
+        avail = rho0 * G * area * (h - area / w) / 2
+        gain = float((e["E"] - e["E"][0]).max() / avail)
+        crit.append(("E(t) - E(0) <= 1 % of the releasable energy", f"{gain:+.2e}", gain <= 0.01))
+        figs.update(energy_gain=gain, C_nominal=extra["C"],
+                    energy_left=float((e["E"][-1] - e["E"][0]) / avail))
+    elif kind == "slosh":
+        d = extra["d"]
+        p99 = float(e["p99"].max())
+        crit.append(("p99 speed in every snapshot < 2 sqrt(g d)",
+                     f"{p99 / math.sqrt(G * d):.2f} sqrt(g d)", p99 < 2 * math.sqrt(G * d)))
+        figs.update(p99_max=p99, C_nominal=extra["C"])
+        m = s["metrics"]
+        if "p1_impact_interval_max_rel_err" in m:
+            figs["impact_interval_max_rel_err"] = m["p1_impact_interval_max_rel_err"]
+    return crit, figs
+
+
+def table(rows, quick):
+    L = ["# Stability stress suite (issue 7, item 1)" + (" - quick" if quick else ""), "",
+         "Regenerate with `python bench/stress.py" + (" --quick" if quick else "") + "`. "
+         "Each row is one `isph-petsc run` (command in the JSON); the criteria are in the "
+         "script's docstring. C: nominal Courant number; C95: 95th percentile of dt u_max/dx.",
+         "", "| scenario | criterion | measured | pass |", "|---|---|---|---|"]
+    for r in rows:
+        for i, (c, m, ok) in enumerate(r["criteria"]):
+            L.append(f"| {r['name'] if i == 0 else ''} | {c} | {m} | {'pass' if ok else '**FAIL**'} |")
+    L += ["", "| scenario | C | C95 | u_max [m/s] | steps | lost | energy gain | wall [s] |",
+          "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        f = r["figures"]
+
+        def g(k, fmt="{:.3g}"):
+            v = f.get(k)
+            return "-" if v is None else fmt.format(v)
+        L.append(f"| {r['name']} | {g('C_nominal', '{:.2f}')} | {g('C95', '{:.2f}')} | "
+                 f"{g('u_max')} | {g('steps', '{}')} | {g('lost', '{}')} | "
+                 f"{g('energy_gain', '{:+.2e}')} | {g('wall_time_s', '{:.0f}')} |")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--keep-dir", default=None)
+    ap.add_argument("--only", nargs="*", default=None, help="scenario names (default: all)")
+    ap.add_argument("--out", default=OUT)
+    a = ap.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        for name, kind, args, extra in scenarios(a.quick):
+            if a.only and name not in a.only:
+                continue
+            rc, err, path = run(name, args, work, a.keep_dir)
+            crit, figs = judge(kind, extra, rc, err, path)
+            crit = [(c, m, bool(ok)) for c, m, ok in crit]
+            rows.append({"name": name, "command": "isph-petsc run " + " ".join(args),
+                         "criteria": crit, "figures": figs,
+                         "passed": all(ok for _, _, ok in crit)})
+            print(f"{name}: {'pass' if rows[-1]['passed'] else 'FAIL'} "
+                  + "; ".join(f"{c}: {m}" for c, m, _ in crit), flush=True)
+    write_results(a.out, "stress_quick" if a.quick else "stress", {"rows": rows}, table(rows, a.quick))
+
+
+if __name__ == "__main__":
+    main()
