@@ -234,9 +234,12 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                 "misspelt, or not an option of this method or preconditioner. Check the "
                 "spelling (-help lists PETSc's options); the run was stopped there.")
 
+    options_checked = []
+
     def record(step, tnow, stats):
-        if not stats_all:
+        if not options_checked:        # this process's first solve (a restart's too)
             check_options()
+            options_checked.append(True)
         stats_all.append(stats)
         solve_rows.append({**stats.as_dict(), "step": step, "time": tnow})
         writer.append_solve(step, tnow, stats)

@@ -103,3 +103,13 @@ def test_failed_krylov_solve_falls_back_to_direct_lu_and_says_so(tmp_path):
     s = json.loads((tmp_path / "f.summary.json").read_text())
     assert s["solver"]["direct_fallbacks"] == 1
     assert s["metrics"]["p_error_max_rel"] < 1e-9       # the LU answer is exact hydrostatics
+
+
+def test_unused_petsc_option_stops_a_restarted_run_too(tmp_path):
+    p = run_cli(["run", "dam_break", "--dx", "0.06", "--t-end", "0.02", "--checkpoint-interval",
+                 "0.01", "--output", str(tmp_path / "a.h5"), "--quiet"])
+    assert p.returncode == 0, p.stderr
+    p = run_cli(["run", "dam_break", "--dx", "0.06", "--t-end", "0.04", "--restart",
+                 str(tmp_path / "a.checkpoint.h5"), "--output", str(tmp_path / "b.h5"), "--quiet",
+                 "-ksp_rtoll", "1e-3"])
+    assert p.returncode == 2 and "PETSc option(s) -ksp_rtoll given but not read" in p.stderr
