@@ -34,16 +34,14 @@ import json
 import math
 import os
 import re
-import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
 
-from results_io import write_results
+from results_io import ROOT, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 OUT = os.path.join(ROOT, "bench", "results")
 
@@ -85,19 +83,17 @@ def petsc_args(ksp, pc, rtol):
     return [t for k, v in petsc_options(ksp, pc, rtol).items() for t in ("-" + k, v)]
 
 
-def cli_command(problem, n, out, quick):
-    base = [sys.executable, "-m", "isph_petsc", "run"]
+def cli_args(problem, n, quick):
     if problem == "still_water":
-        return base + ["still_water", "--ny", str(n), "--t-end", "0", "--output", out]
+        return ["still_water", "--ny", str(n), "--t-end", "0"]
     preset = problem[-1]
     dx = (L_A if preset == "a" else H_B) / n
-    cmd = base + ["dam_break", "--preset", preset, "--dx", repr(dx), "--output", out,
-                  "--checkpoint-interval", "0"]
+    args = ["dam_break", "--preset", preset, "--dx", repr(dx), "--checkpoint-interval", "0"]
     if quick and preset == "b":
-        cmd += ["--t-end", repr(QUICK_T_END_B)]
+        args += ["--t-end", repr(QUICK_T_END_B)]
     if quick and preset == "a":
-        cmd += ["--t-end", "0.05"]
-    return cmd
+        args += ["--t-end", "0.05"]
+    return args
 
 
 def error_of(problem, s):
@@ -110,23 +106,20 @@ def error_of(problem, s):
 
 
 def run_cli(problem, n, ksp, pc, rtol, work, quick):
-    out = os.path.join(work, f"{problem}_{n}_{ksp}_{pc}_{rtol:g}.h5")
-    cmd = cli_command(problem, n, out, quick) + ["--quiet"] + petsc_args(ksp, pc, rtol)
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    row = {"command": " ".join(["isph-petsc"] + cmd[3:]).replace(out, "F.h5")}
-    if p.returncode != 0:
-        row["failed"] = (p.stderr.strip().splitlines() or ["exit %d" % p.returncode])[-1][:300]
+    args = cli_args(problem, n, quick) + petsc_args(ksp, pc, rtol)
+    code, err, s, _ = run_isph(args, "run", work)
+    for f in os.listdir(work):        # the outputs are not kept: the summary has the figures
+        os.remove(os.path.join(work, f))
+    row = {"command": "isph-petsc run " + " ".join(args)}
+    if s is None:
+        row["failed"] = (err.strip().splitlines() or ["exit %d" % code])[-1][:300]
         return row
-    with open(os.path.splitext(out)[0] + ".summary.json") as f:
-        s = json.load(f)
     st = s["stage_times_s"]
     err, extra = error_of(problem, s)
     row.update(error=err, wall_time_s=s["wall_time_s"],
                solver_time_s=st.get("ksp_solve", 0.0) + st.get("petsc_assembly", 0.0),
                iterations_mean=s["solver"]["iterations_mean"], steps=s["steps"],
                n_fluid=s["n_fluid"], **extra)
-    for f in os.listdir(work):
-        os.remove(os.path.join(work, f))
     return row
 
 
@@ -155,11 +148,12 @@ class Manufactured:
                 t0 = time.perf_counter()
                 try:
                     rms, mx, stats = self.m.solve(n, self.numerics, solver, jitter=0.2)
+                    wall = min(wall, time.perf_counter() - t0)
                 except PressureSolveError as e:
                     return {"failed": str(e)[:300]}
-                wall = min(wall, time.perf_counter() - t0)
+                finally:
+                    solver.destroy()
                 solver_s = min(solver_s, stats.setup_time_s + stats.solve_time_s)
-                solver.destroy()
         finally:
             for k in given:
                 opts.delValue(k)

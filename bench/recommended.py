@@ -10,17 +10,13 @@ time, next to the seed's GMRES time (2082.2 s, serial Xeon E5-2665).
 Writes bench/results/recommended{,_quick}.{json,md}.
 """
 import argparse
-import json
 import os
-import subprocess
-import sys
 import tempfile
 
 import numpy as np
 
-from results_io import write_results
+from results_io import ROOT, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
 SEED_GMRES_S = 2082.2
 RUNS = [("db100_ilu", "default: GMRES(30) + ILU(0), rtol 1e-6", []),
@@ -47,26 +43,19 @@ def main(argv=None):
     ap.add_argument("--from-dir", default=None)
     ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
-    case = ["run", "dam_break", "--preset", "b", "--dx", "0.06" if a.quick else "0.006"]
+    case = ["dam_break", "--preset", "b", "--dx", "0.06" if a.quick else "0.006"]
     if a.quick:
         case += ["--t-end", "0.25"]
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for name, what, opts in RUNS:
             cmd = case + opts
-            path = os.path.join(a.from_dir or "", name + ".summary.json")
-            if not (a.from_dir and os.path.exists(path)):
-                out = os.path.join(work, name + ".h5")
-                p = subprocess.run([sys.executable, "-m", "isph_petsc", *cmd, "--output", out,
-                                    "--quiet"], cwd=ROOT, capture_output=True, text=True)
-                if p.returncode != 0:
-                    raise SystemExit(f"{' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
-                path = os.path.join(work, name + ".summary.json")
-            with open(path) as f:
-                s = json.load(f)
-            slowest = slowest_solve(path.replace(".summary.json", ".h5"))
+            _, err, s, out = run_isph(cmd, name, work, a.from_dir)
+            if s is None:
+                raise SystemExit(f"isph-petsc run {' '.join(cmd)} failed:\n{err[-2000:]}")
+            slowest = slowest_solve(out)
             st, m = s["stage_times_s"], s["metrics"]
-            rows.append({"name": name, "what": what, "command": "isph-petsc " + " ".join(cmd),
+            rows.append({"name": name, "what": what, "command": "isph-petsc run " + " ".join(cmd),
                          "wall_time_s": s["wall_time_s"], "steps": s["steps"],
                          "ksp_solve_s": st["ksp_solve"], "setup_s": st["petsc_assembly"],
                          "pressure_rows_s": st["pressure_rows"],

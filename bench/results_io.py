@@ -1,7 +1,30 @@
-"""Writing a benchmark's published outputs: STEM.json (the data), STEM.md (the table, also
-printed) under an output directory, created if missing."""
+"""What the benchmarks share: running the command line as a user runs it (``run_isph``), and
+writing the published outputs, STEM.json (the data) and STEM.md (the table, also printed), under
+an output directory created if missing (``write_results``)."""
 import json
 import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run_isph(args, name, run_dir, reuse_dir=None):
+    """``isph-petsc run ARGS --output RUN_DIR/NAME.h5 --quiet`` from the repository root, unless
+    ``reuse_dir`` already holds NAME.summary.json (then that run is read instead). Returns
+    (exit code, stderr, the summary dict or None if the run failed, the output path)."""
+    if reuse_dir and os.path.exists(os.path.join(reuse_dir, name + ".summary.json")):
+        out, code, err = os.path.join(reuse_dir, name + ".h5"), 0, ""
+    else:
+        out = os.path.join(run_dir, name + ".h5")
+        p = subprocess.run([sys.executable, "-m", "isph_petsc", "run", *args, "--output", out,
+                            "--quiet"], cwd=ROOT, capture_output=True, text=True)
+        code, err = p.returncode, p.stderr
+    summary = None
+    if code == 0:
+        with open(os.path.splitext(out)[0] + ".summary.json") as f:
+            summary = json.load(f)
+    return code, err, summary, out
 
 
 def write_results(out, stem, data, md):

@@ -22,15 +22,12 @@ import json
 import math
 import os
 import re
-import subprocess
-import sys
 import tempfile
 
 import numpy as np
 
-from results_io import write_results
+from results_io import ROOT, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
 KSPS = ("gmres", "bcgs", "cgs")
 NAMES = {"gmres": "GMRES", "bcgs": "BiCGStab", "cgs": "CGS"}
@@ -60,22 +57,12 @@ QUICK = {"dam_break": [("dam_break_10", ["dam_break", "--preset", "b", "--dx", "
 
 
 def run(name, args, ksp, work, from_dir):
-    stem = f"{name}_{ksp}"
-    cmd = ["run", *args, "-ksp_type", ksp]
-    for d in filter(None, (from_dir, work)):
-        path = os.path.join(d, stem + ".summary.json")
-        if os.path.exists(path):
-            break
-    else:
-        out = os.path.join(work, stem + ".h5")
-        p = subprocess.run([sys.executable, "-m", "isph_petsc", *cmd, "--output", out, "--quiet"],
-                           cwd=ROOT, capture_output=True, text=True)
-        if p.returncode != 0:
-            return {"command": "isph-petsc " + " ".join(cmd), "failed": p.stderr.strip()[-300:]}
-        path = os.path.splitext(out)[0] + ".summary.json"
-    with open(path) as f:
-        s = json.load(f)
-    return row_of(s, "isph-petsc " + " ".join(cmd))
+    args = [*args, "-ksp_type", ksp]
+    command = "isph-petsc run " + " ".join(args)
+    _, err, s, _ = run_isph(args, f"{name}_{ksp}", work, from_dir)
+    if s is None:
+        return {"command": command, "failed": err.strip()[-300:]}
+    return row_of(s, command)
 
 
 def row_of(s, command, source="seed_tables runs"):
@@ -140,18 +127,14 @@ def explain(work, quick):
     variants += [(k, "none", ["--equilibrate", "false"], f"{NAMES[k]}, equilibrate false")
                  for k in KSPS]
     for ksp, pc, extra, what in variants:
-        out = os.path.join(work, "sw.h5")
-        cmd = ["run", "still_water", "--ny", ny, "--t-end", "0", "-ksp_type", ksp, "-pc_type", pc,
-               *extra, "-isph_no_direct_fallback"]
-        p = subprocess.run([sys.executable, "-m", "isph_petsc", *cmd, "--output", out, "--quiet"],
-                           cwd=ROOT, capture_output=True, text=True)
-        row = {"what": what, "pc": pc, "command": "isph-petsc " + " ".join(cmd)}
-        if p.returncode != 0:
-            m = re.search(r"did not converge: (\w+) after (\d+) iterations", p.stderr)
-            row["failed"] = f"{m.group(1)} after {m.group(2)} its" if m else p.stderr.strip()[-200:]
+        args = ["still_water", "--ny", ny, "--t-end", "0", "-ksp_type", ksp, "-pc_type", pc,
+                *extra, "-isph_no_direct_fallback"]
+        _, err, s, _ = run_isph(args, "sw", work)
+        row = {"what": what, "pc": pc, "command": "isph-petsc run " + " ".join(args)}
+        if s is None:
+            m = re.search(r"did not converge: (\w+) after (\d+) iterations", err)
+            row["failed"] = f"{m.group(1)} after {m.group(2)} its" if m else err.strip()[-200:]
         else:
-            with open(os.path.splitext(out)[0] + ".summary.json") as f:
-                s = json.load(f)
             row.update(iterations=s["solver"]["iterations_mean"],
                        solve_s=s["stage_times_s"]["ksp_solve"],
                        error=s["metrics"]["p_error_max_rel"])

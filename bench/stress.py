@@ -34,16 +34,13 @@ import math
 import json
 import os
 import re
-import subprocess
-import sys
 import tempfile
 
 import h5py
 import numpy as np
 
-from results_io import write_results
+from results_io import ROOT, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
 G = 9.81
 FLUID = 0
@@ -89,15 +86,6 @@ def scenarios(quick):
                 ["dam_break", "--dx", "0.06", "--t-end", "0.1", "-ksp_max_it", "5",
                  "-isph_no_direct_fallback"], {}))
     return out
-
-
-def run(name, args, work, keep_dir):
-    if keep_dir and os.path.exists(os.path.join(keep_dir, name + ".summary.json")):
-        return 0, "", os.path.join(keep_dir, name + ".h5")
-    out = os.path.join(keep_dir or work, name + ".h5")
-    p = subprocess.run([sys.executable, "-m", "isph_petsc", "run", *args, "--output", out,
-                        "--quiet"], cwd=ROOT, capture_output=True, text=True)
-    return p.returncode, p.stderr, out
 
 
 def energies(path):
@@ -229,7 +217,7 @@ def main(argv=None):
         for name, kind, args, extra in scenarios(a.quick):
             if a.only and name not in a.only:
                 continue
-            rc, err, path = run(name, args, work, a.keep_dir)
+            rc, err, _, path = run_isph(args, name, a.keep_dir or work, a.keep_dir)
             crit, figs = judge(kind, extra, rc, err, path)
             crit = [(c, m, bool(ok)) for c, m, ok in crit]
             rows.append({"name": name, "command": "isph-petsc run " + " ".join(args),

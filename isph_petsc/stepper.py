@@ -122,6 +122,9 @@ class Stepper:
         return out
 
     def _check(self, stage, *arrays):
+        """Remembers ``stage`` if it is the first to leave a non-finite value. Whole arrays are
+        checked (no masked copies on the hot path): wall and dummy entries are finite by
+        construction, so a NaN or Inf found is the fluid's."""
         if self.bad_stage is None and not all(np.isfinite(a).all() for a in arrays):
             self.bad_stage = stage
 
@@ -346,13 +349,13 @@ class Stepper:
             viscous_acceleration(ps.x, ps.vol, ps.u, fl, self.nbr[0], self.nbr[1], self.h,
                                  self.kernel, s.nu, visc)
             acc[fl] += visc[fl]
-            self._check("viscosity", visc[fl])
+            self._check("viscosity", visc)
             t = self._timed("viscosity", t)
         ustar = ps.u + dt * acc           # fluid; walls: U^n + dt g (Neumann data, design 3)
         d = ps.kind == DUMMY
         ustar[d] = ustar[ps.parent[d]]
         ps.x[fl] = x_n[fl] + dt * ustar[fl]
-        self._check("predict", ustar[fl])
+        self._check("predict", ustar)
         wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; zero for fixed walls
         t = self._timed("predict", t)
         if self.wall_groups:
@@ -427,13 +430,13 @@ class Stepper:
         ps.x[fl] = x_n[fl] + 0.5 * dt * (u_n[fl] + ps.u[fl])
         for m, _ in self.wall_groups:
             ps.u[m] = wall_vel[m]          # the walls' U^{n+1} is next step's U^n
-        self._check("correct", ps.u[fl], ps.x[fl])
+        self._check("correct", ps.u, ps.x)
         t = self._timed("correct", t)
         info = {"uncorrected_gradients": int(nbad[0])}
         if self.has_walls:
             info["wall_guard_moves"] = int(wall_guard(ps.x, ps.u, ps.kind, ps.normal, wall_vel,
                                                       self.nbr[0], self.nbr[1], 0.5 * s.dx))
-            self._check("wall_guard", ps.u[fl], ps.x[fl])
+            self._check("wall_guard", ps.u, ps.x)
             t = self._timed("wall_guard", t)
         self.halo(ps.x, ps.u)       # shifting and the probes read the neighbours' new state
         t = time.perf_counter()
@@ -449,7 +452,7 @@ class Stepper:
                                      self.nbr[1], self.h, self.kernel, MIN_CORRECTION_DET, du)
             ps.u[fl] += du[fl]
             ps.x[fl] += shift[fl]
-            self._check("shift", ps.u[fl], ps.x[fl])
+            self._check("shift", ps.u, ps.x)
             t = self._timed("shift", t)
             self.halo(ps.x, ps.u)
             t = time.perf_counter()
