@@ -106,7 +106,13 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
     components from one pass (one correction matrix per particle); the Taylor update that
     carries the velocity field with a shifted particle. Fluid neighbours only: a wall's
     velocity is not the fluid's, and with it a particle shifted off the bed would pick up a
-    spurious shear gradient and gain speed (measured: a fast layer on the bed at the toe)."""
+    spurious shear gradient and gain speed (measured: a fast layer on the bed at the toe).
+
+    Each component of u_i + out_i is limited to the range of that component over the particle
+    and its fluid neighbours within the support (Barth & Jespersen 1989): an interpolated value
+    lies within the data it interpolates. Without the limit, gradients from thin or splashing
+    supports overshoot and the update creates kinetic energy; in dam break b at 20x40 with the
+    seed's dt it added 2.7 kJ/m, twice the energy the collapse can release (bench/stress.py)."""
     for i in range(x.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
@@ -119,6 +125,10 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
         b00 = 0.0
         b01 = 0.0
         b11 = 0.0
+        ulo = u[i, 0]
+        uhi = u[i, 0]
+        vlo = u[i, 1]
+        vhi = u[i, 1]
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
             if kind[j] != 0:
@@ -126,6 +136,10 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
             c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
             if c == 0.0:
                 continue
+            ulo = min(ulo, u[j, 0])
+            uhi = max(uhi, u[j, 0])
+            vlo = min(vlo, u[j, 1])
+            vhi = max(vhi, u[j, 1])
             du = u[j, 0] - u[i, 0]
             dv = u[j, 1] - u[i, 1]
             s00 += du * c * rx
@@ -137,5 +151,7 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
             b11 -= c * ry * ry
         gux, guy, _ = solve_correction(b00, b01, b11, s00, s01, min_det)
         gvx, gvy, _ = solve_correction(b00, b01, b11, s10, s11, min_det)
-        out[i, 0] = shift[i, 0] * gux + shift[i, 1] * guy
-        out[i, 1] = shift[i, 0] * gvx + shift[i, 1] * gvy
+        du = shift[i, 0] * gux + shift[i, 1] * guy
+        dv = shift[i, 0] * gvx + shift[i, 1] * gvy
+        out[i, 0] = min(max(u[i, 0] + du, ulo), uhi) - u[i, 0]
+        out[i, 1] = min(max(u[i, 1] + dv, vlo), vhi) - u[i, 1]

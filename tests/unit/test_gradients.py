@@ -63,3 +63,25 @@ def test_density_viscosity_and_shift_transport_on_simple_fields():
     velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
                              nbr[0], nbr[1], H, 0, 0.05, du)
     np.testing.assert_allclose(du[inner], np.tile([0.02, 0.02], (inner.sum(), 1)), atol=1e-12)
+
+
+def test_shift_transport_stays_within_the_neighbours_velocities():
+    # a velocity jump (a sheet of fast fluid over still fluid): the corrected gradient across
+    # the jump is steep, and a large shift along it would overshoot; the limited update keeps
+    # every component inside the range of the particle and its fluid neighbours (an
+    # interpolated value lies within its data), so it cannot create kinetic energy out of range
+    x, vol, nbr, inner = cloud(jitter=0.2)
+    u = np.where(x[:, 1:2] > 0.65, [[3.0, 0.0]], [[0.0, 0.0]])
+    u = u + np.random.default_rng(5).normal(0.0, 0.2, u.shape)
+    shift = np.tile([0.0, 0.05], (len(x), 1))             # half a spacing, across the jump
+    du = np.zeros((len(x), 2))
+    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
+                             nbr[0], nbr[1], H, 0, 0.05, du)
+    new = u + du
+    for i in range(len(x)):
+        js = np.concatenate([[i], nbr[1][nbr[0][i]:nbr[0][i + 1]]])
+        js = js[np.hypot(*(x[js] - x[i]).T) < 2 * H]
+        assert np.all(new[i] >= u[js].min(axis=0) - 1e-12)
+        assert np.all(new[i] <= u[js].max(axis=0) + 1e-12)
+    # and it does change the velocity where the field allows it (not a switched-off update)
+    assert np.abs(du[inner]).max() > 0.1
