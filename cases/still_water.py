@@ -4,7 +4,19 @@ Tank 1.0 m long, water depth 0.5 m; Ny particles over the depth (dx = h/Ny): wal
 fluid rows at y = dx .. h, the top row (y = h) is the free surface (p = 0), Neumann on the walls.
 The analytic pressure is p = rho g (h - y). The probe is the seed's Table 4 point: the fluid
 particle at x = 0.5 m one spacing above the bottom (p/(rho g) = h - dx exactly).
+
+Two robustness variants (bench/stress.py):
+* --closed true: a roof wall row one spacing above the top fluid row, so the tank is sealed and
+  full. No particle is on a free surface: every row is Neumann or inner, the pressure is fixed
+  only up to a constant, and the assembly pins one particle (isph_r_method.md 4). The analytic
+  field is then rho g (h - y) plus a constant; the metrics compare with the mean removed.
+* --droplet X,Y: one extra fluid particle at rest at (X, Y) above the water, more than a kernel
+  support from everything: a particle with no neighbours. Its block of the matrix is a single
+  row; it must fall freely, y(t) = Y - g t^2 / 2 (probes droplet_x, droplet_y), until it meets
+  the water. The side walls are raised above it.
 """
+import re
+
 import numpy as np
 
 from isph_petsc.config import ConfigError, Param
@@ -22,6 +34,10 @@ PARAMS = (
     Param("jitter", float, 0.0, "random displacement of fluid particles, fraction of dx",
           minimum=0.0, maximum=0.3, min_inclusive=True),
     Param("seed", int, 1, "random seed for --jitter", minimum=0, min_inclusive=True),
+    Param("closed", bool, False, "sealed full tank: a roof one spacing above the top fluid row, "
+          "no free surface (pressure fixed up to a constant)"),
+    Param("droplet", str, None, "an extra particle at rest at X,Y [m] above the water, with no "
+          "neighbours (falls freely)"),
     Param("rho0", float, 1000.0, "density [kg/m^3]", minimum=0.0),
     Param("g", float, 9.81, "gravity [m/s^2]", minimum=0.0),
 )
@@ -38,11 +54,23 @@ def build(prm, numerics):
     if nx < 2:
         raise ConfigError(f"--length {L:g} m holds fewer than 2 fluid columns at dx = {dx:g} m")
     rho0, g = prm["rho0"], prm["g"]
+    closed = prm["closed"]
     fluid, top = fluid_block(dx, dx, nx, prm["ny"], dx, rho0, jitter=prm["jitter"],
                              rng=np.random.default_rng(prm["seed"]), keep_top_row_height=True)
-    fluid.free_surface[:] = top      # the seed's definition: p = 0 on the top row
-    tank = rectangular_tank(L, h, dx, n_dummy=3, rho0=rho0)
-    ps = assemble_scene_particles([fluid, tank])
+    fluid.free_surface[:] = top & (not closed)   # the seed's definition: p = 0 on the top row
+    wall_top = h + dx if closed else h
+    parts = [fluid]
+    drop = None
+    if prm["droplet"] is not None:
+        if closed:
+            raise ConfigError("--droplet needs a free surface to fall to: drop --closed true")
+        drop = _parse_droplet(prm["droplet"], L, h, dx, numerics)
+        one, _ = fluid_block(drop[0], drop[1], 1, 1, dx, rho0)
+        parts.append(one)
+        wall_top = lattice_count(drop[1] + 2.0 * dx, dx, "the raised wall height") * dx
+    tank = rectangular_tank(L, wall_top, dx, n_dummy=3, rho0=rho0, closed=closed)
+    ps = assemble_scene_particles(parts + [tank])
+    drop_gid = int(nx * prm["ny"]) if drop is not None else None
 
     def p_exact(x):
         return rho0 * g * (h - x[:, 1])
@@ -55,16 +83,52 @@ def build(prm, numerics):
 
     def metrics(ps, history=None):
         f = ps.kind == FLUID
+        if drop_gid is not None:
+            f &= ps.gid != drop_gid
         i = probe_index(ps)
-        err = np.abs(ps.p[f] - p_exact(ps.x[f]))
+        dp = ps.p[f] - p_exact(ps.x[f])
+        if closed:                     # sealed: the pressure is defined up to a constant
+            dp -= dp.mean()
+        err = np.abs(dp)
         return {"p_probe_over_rho_g": float(ps.p[i] / (rho0 * g)),
                 "p_probe_exact_over_rho_g": float(h - ps.x[i, 1]),
                 "probe_position": [float(ps.x[i, 0]), float(ps.x[i, 1])],
                 "p_error_max_rel": float(err.max() / (rho0 * g * h)),
                 "p_error_rms_rel": float(np.sqrt(np.mean(err ** 2)) / (rho0 * g * h))}
 
+    probes = {"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])}
+    if drop is not None:
+        def droplet(axis):
+            def probe(ctx):
+                k = np.flatnonzero(ctx.ps.gid == drop_gid)
+                # NaN on a rank that does not hold it (the probes are reduced over the ranks)
+                return float(ctx.ps.x[k[0], axis]) if k.size else float("nan")
+            return probe
+        probes.update(droplet_x=droplet(0), droplet_y=droplet(1))
+    info = {"depth": h, "length": L, "closed": closed,
+            "analytic": "p = rho0 g (depth - y)" + (" + const" if closed else "")}
+    if drop is not None:
+        info.update(droplet=list(drop), droplet_gid=drop_gid)
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=0.0,
                  t_end=prm["t_end"] or 0.0, metrics=metrics, free_surface="fixed",
-                 time_scale=float(np.sqrt(h / g)),
-                 probes={"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])},
-                 info={"depth": h, "length": L, "analytic": "p = rho0 g (depth - y)"})
+                 time_scale=float(np.sqrt(h / g)), probes=probes, info=info)
+
+
+def _parse_droplet(text, L, h, dx, numerics):
+    m = re.fullmatch(r"\s*([^,]+),([^,]+)\s*", text)
+    try:
+        x, y = float(m.group(1)), float(m.group(2))
+    except (AttributeError, ValueError):
+        raise ConfigError(f"--droplet {text!r}: expected X,Y in metres, e.g. "
+                          f"--droplet {L / 2:g},{h + 10 * dx:g}") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise ConfigError(f"--droplet {text!r}: X and Y must be finite numbers")
+    gap = 2.0 * numerics.h(dx)         # the kernel support
+    if not (gap < x < L - gap):
+        raise ConfigError(f"--droplet {text!r}: X = {x:g} m must be more than a kernel support "
+                          f"({gap:g} m) from the side walls, inside (0, {L:g}) m")
+    if y <= h + gap:
+        raise ConfigError(f"--droplet {text!r}: Y = {y:g} m must be more than a kernel support "
+                          f"({gap:g} m) above the water surface at {h:g} m, so it has no "
+                          f"neighbours; e.g. Y = {h + 10 * dx:g}")
+    return x, y

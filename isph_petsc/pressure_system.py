@@ -66,6 +66,7 @@ class PressureSystem:
     mls_counts: dict = field(default_factory=dict)
     dummy_value: np.ndarray = None  # per dummy, p_d - p_parent
     pinned: int = 0              # Dirichlet rows added to otherwise singular blocks
+    pinned_mask: np.ndarray = None  # per particle, True where this rank pinned it
     row_start: int = 0
     n_global: int = 0
 
@@ -151,10 +152,10 @@ def singular_blocks_distributed(decomp, ps, indptr, cols, row_particle, row_of, 
     return ~np.isin(row_label, with_d), row_label
 
 
-def pin_distributed(decomp, ps, row_type, row_particle, singular, row_label, rho_star):
+def pin_distributed(decomp, ps, row_type, row_particle, singular, row_label, rho_star, pin_mask):
     """Pins the lowest-density fluid particle of each singular global block (collective):
-    every rank proposes its best candidate per block and the owner of the global best pins it.
-    Returns the number of blocks pinned."""
+    every rank proposes its best candidate per block and the owner of the global best pins it
+    (and marks it in pin_mask). Returns the number of blocks pinned."""
     props = []
     for lab in np.unique(row_label[singular]):
         cand = row_particle[singular & (row_label == lab)]
@@ -169,6 +170,7 @@ def pin_distributed(decomp, ps, row_type, row_particle, singular, row_label, rho
         mine = np.flatnonzero(ps.gid[: ps.n_owned] == int(best[2]))
         if mine.size:
             row_type[mine[0]] = rankine.DIRICHLET
+            pin_mask[mine[0]] = True
         pinned += 1
     return pinned
 
@@ -206,6 +208,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
                  dt, dval)
     pD = np.zeros(len(ps)) if p_dirichlet is None else p_dirichlet
     pinned = 0
+    pin_mask = np.zeros(len(ps), np.bool_)
     for _ in range(2):
         if dist:
             # this rank's rows are the contiguous block after the lower ranks' rows
@@ -227,7 +230,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
                 break
             row_type = row_type.copy()
             pinned += pin_distributed(decomp, ps, row_type, row_particle, singular, root,
-                                      rho_star)
+                                      rho_star, pin_mask)
             decomp.update(row_type)   # the pinned particle is Dirichlet in its ghosts' rows too
             continue
         singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
@@ -239,7 +242,9 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
             cand = row_particle[root == comp]
             key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
             # ties go to the lowest gid, as on several ranks (pin_distributed)
-            row_type[cand[np.lexsort((ps.gid[cand], key))[0]]] = rankine.DIRICHLET
+            k = cand[np.lexsort((ps.gid[cand], key))[0]]
+            row_type[k] = rankine.DIRICHLET
+            pin_mask[k] = True
             pinned += 1
     mls_counts = {"quadratic": int(counts[2 + 9]), "linear": int(counts[ORDER_LINEAR + 9]),
                   "shepard": int(counts[ORDER_SHEPARD + 9]), "kernel": int(counts[ORDER_KERNEL + 9]),
@@ -248,7 +253,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
                           row_type=used_type, row_of=row_of, R=R, mls_counts=mls_counts,
                           dummy_value=dval,
-                          pinned=pinned, row_start=row_start,
+                          pinned=pinned, pinned_mask=pin_mask, row_start=row_start,
                           n_global=rhs.shape[0] if n_global is None else n_global)
 
 

@@ -123,6 +123,8 @@ LIKELY_CAUSE = {
     "viscosity": "two particles (nearly) on top of each other, or --nu too large for dt",
     "predict": "the velocity was already infinite after the previous step, or a wall law "
                "returned a non-finite velocity",
+    "runaway": "a fluid particle was predicted to move outside the domain widened by its own "
+               "size in one step: the velocities of the previous step had run away",
     "pressure": "a non-finite source term (velocities of the previous step) or an empty or "
                 "singular row in the pressure matrix",
     "correct": "a pressure gradient over a degenerate neighbourhood (a particle thrown out of "
@@ -130,6 +132,14 @@ LIKELY_CAUSE = {
     "wall_guard": "a particle pushed back from a wall with a non-finite velocity",
     "shift": "the shifting displacement of a particle with a degenerate neighbourhood",
 }
+
+
+# a close pair of particles (0.5 dx) can start a pressure oscillation that grows by a factor of
+# about 3 per step, whatever dt is (still water with 30 % jitter: the same blow-up after 113-138
+# steps at dt = 0.5-2.5 ms); shifting separates the pair and the run completes
+SHIFTING_HINT = (" Particle shifting is off: in a disordered or clumped particle set, "
+                 "--shifting 2 separates close pairs whose pressure oscillation can grow "
+                 "whatever the time step.")
 
 
 def check_finite(stepper, decomp, step, tnow, dt, limit):
@@ -140,11 +150,13 @@ def check_finite(stepper, decomp, step, tnow, dt, limit):
     first = int(decomp.allmin(local))
     if first < len(order):
         stage = order[first]
+        what = ("a runaway particle in the 'predict' stage" if stage == "runaway" else
+                f"non-finite values after the '{stage}' stage")
         raise SimulationError(
-            f"the flow blew up at step {step}, t = {tnow:.6g} s: non-finite values after the "
-            f"'{stage}' stage; dt was {dt:.3g} s ({limit}). Likely cause: {LIKELY_CAUSE[stage]}. "
+            f"the flow blew up at step {step}, t = {tnow:.6g} s: {what}; dt was {dt:.3g} s "
+            f"({limit}). Likely cause: {LIKELY_CAUSE[stage]}. "
             "Try a smaller --courant or --dt, or --retry-half-dt N to retry such a step with "
-            "half the time step.")
+            "half the time step." + SHIFTING_HINT * (stepper.scene.shifting == 0.0))
 
 
 def run(case, params, output, summary_path=None, quiet=False, comm=None, restart=None,

@@ -16,6 +16,7 @@ One step from (r^n, u^n) with time step dt:
 The viscous term uses the previous step's neighbour lists (built at r*_{n-1}, within a skin of
 R_i of r^n): one neighbour search per step instead of two. Every stage is timed by name.
 """
+import math
 import time
 from collections import OrderedDict
 
@@ -90,6 +91,7 @@ class Stepper:
         self.nbr_x = None
         self.warm_start = False
         self.x_wall0 = ps.x.copy()
+        self.runaway_box = self._runaway_box(ps)
         self.sweep_corner_gid = None
         if scene.sweep is not None:
             self.sweep_corner_gid = int(scene.sweep[0])
@@ -100,6 +102,23 @@ class Stepper:
         self.probe_values = {}
         self.bad_stage = None
         self.stages = self.stage_list()
+
+    def _runaway_box(self, ps):
+        """(xmin, xmax, ymin, ymax): the scene's domain (or the box of all its particles),
+        widened by its own size on every side. A fluid particle predicted outside it has moved
+        further in one step than any flow of the scene can carry it: the step has blown up.
+        Checked before the neighbour search, whose cell grid spans all particles and would try
+        to allocate a grid reaching out to such a particle."""
+        if self.scene.domain is not None:
+            x0, x1, y0, y1 = (float(v) for v in self.scene.domain)
+        else:
+            d = self.decomp
+            x0 = d.allmin(float(ps.x[:, 0].min()) if len(ps) else math.inf)
+            x1 = d.allmax(float(ps.x[:, 0].max()) if len(ps) else -math.inf)
+            y0 = d.allmin(float(ps.x[:, 1].min()) if len(ps) else math.inf)
+            y1 = d.allmax(float(ps.x[:, 1].max()) if len(ps) else -math.inf)
+        w = max(x1 - x0, y1 - y0, self.scene.dx)
+        return (x0 - w, x1 + w, y0 - w, y1 + w)
 
     def stage_list(self):
         s = self.scene
@@ -256,8 +275,13 @@ class Stepper:
         self.timer.add("petsc_assembly", stats.setup_time_s)
         t = self._timed("ksp_solve", t + stats.setup_time_s)
         ps.p[:] = pressure_of_particles(ps, system, sol)
-        # fluid Dirichlet rows: the free surface, plus any particle pinned in a singular block
-        ps.free_surface[:] = (system.row_type == rankine.DIRICHLET) & self.fluid
+        # fluid Dirichlet rows are the free surface (also a particle with too few neighbours
+        # for a row, e.g. a lone droplet), but not a particle pinned to make a block without a
+        # free surface regular (a sealed full tank): it is inside the water, and flagged as
+        # surface it would stay pinned under the fixed detector and bend the shifting and the
+        # density term around it
+        ps.free_surface[:] = ((system.row_type == rankine.DIRICHLET) & self.fluid
+                              & ~system.pinned_mask)
         self.halo(ps.p, ps.free_surface)
         self.last_system = system
         self.last_stats = stats
@@ -356,6 +380,17 @@ class Stepper:
         ustar[d] = ustar[ps.parent[d]]
         ps.x[fl] = x_n[fl] + dt * ustar[fl]
         self._check("predict", ustar)
+        b = self.runaway_box
+        xf = ps.x[fl]
+        if self.bad_stage is None and not (
+                (xf[:, 0] >= b[0]).all() and (xf[:, 0] <= b[1]).all()
+                and (xf[:, 1] >= b[2]).all() and (xf[:, 1] <= b[3]).all()):
+            self.bad_stage = "runaway"
+        # stop here on every rank if any rank found one: the runner reports it (or retries)
+        if self.decomp.allmax(int(self.bad_stage is not None)):
+            if self.bad_stage is None:
+                self.bad_stage = "elsewhere"
+            return self.last_stats
         wall_vel = np.zeros((len(ps), 2))   # U^{n+1}; zero for fixed walls
         t = self._timed("predict", t)
         if self.wall_groups:

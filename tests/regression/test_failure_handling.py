@@ -21,13 +21,14 @@ import numpy as np
 import isph_petsc.stepper as st
 orig = st.corrected_gradient
 first, count = int(os.environ["NAN_AT_CALL"]), int(os.environ["NAN_CALLS"])
+value = float(os.environ.get("POISON", "nan"))
 calls = [0]
 def poisoned(x, vol, p, rows, *rest):
     orig(x, vol, p, rows, *rest)
     calls[0] += 1
     if first <= calls[0] < first + count:
         grad = rest[-2]
-        grad[np.flatnonzero(rows)[0], 0] = np.nan
+        grad[np.flatnonzero(rows)[0], 0] = value
 st.corrected_gradient = poisoned
 from isph_petsc.cli import main
 sys.exit(main(sys.argv[1:]))
@@ -39,10 +40,10 @@ BASE = ["run", "dam_break", "--dx", "0.06", "--t-end", repr(40 * DT), "--checkpo
         repr(10 * DT * (1 - 1e-9)), "--quiet"]
 
 
-def run_poisoned(tmp_path, at_call, calls, *extra, name="db"):
+def run_poisoned(tmp_path, at_call, calls, *extra, name="db", value="nan", base=BASE):
     out = tmp_path / f"{name}.h5"
-    env = dict(os.environ, NAN_AT_CALL=str(at_call), NAN_CALLS=str(calls))
-    p = subprocess.run([sys.executable, "-c", DRIVER, *BASE, "--output", str(out), *extra],
+    env = dict(os.environ, NAN_AT_CALL=str(at_call), NAN_CALLS=str(calls), POISON=value)
+    p = subprocess.run([sys.executable, "-c", DRIVER, *base, "--output", str(out), *extra],
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     return p, out
 
@@ -97,3 +98,24 @@ def test_retry_is_refused_on_several_ranks_and_checked(tmp_path):
     p = run_cli(["run", "still_water", "--ny", "10", "--retry-half-dt", "x",
                  "--output", str(tmp_path / "a.h5")])
     assert p.returncode == 2 and "--retry-half-dt 'x'" in p.stderr
+
+
+def test_a_runaway_particle_is_caught_before_the_neighbour_search(tmp_path):
+    # a finite but absurd pressure gradient (-1e12 Pa/m along x: away from the left wall, so
+    # the wall guard leaves it) throws one particle ~3e3 m in a step, in still water, which has
+    # no domain box to remove it. Unchecked, the next neighbour
+    # search tried to allocate a cell grid reaching out to it (MemoryError, found with 30 %
+    # jitter); now that step stops at the predict stage with the run's one message
+    sw = ["run", "still_water", "--ny", "10", "--dt", "0.0025", "--t-end", "0.1", "--quiet"]
+    p, out = run_poisoned(tmp_path, 25, 1, value="-1e12", base=sw)
+    assert p.returncode == 3, p.stderr
+    err = p.stderr
+    assert "step 26," in err and "a runaway particle in the 'predict' stage" in err, err
+    assert "Traceback" not in err and err.count("error:") == 1
+    assert not out.exists()
+    with h5py.File(str(out) + ".partial") as f:
+        assert f["meta"].attrs["status"].startswith("failed")
+    # the step is retried like any other failure
+    p, out = run_poisoned(tmp_path, 25, 1, "--retry-half-dt", "1", value="-1e12", name="re",
+                          base=sw)
+    assert p.returncode == 3 and "failed also with dt halved 1 time(s)" in p.stderr, p.stderr

@@ -75,3 +75,50 @@ def test_petsc_options_reach_the_solver(tmp_path):
                            "-ksp_rtol", "1e-9", "-ksp_max_it", "777")
     assert (s["solver"]["ksp_type"], s["solver"]["pc_type"]) == ("bcgs", "jacobi")
     assert s["solver"]["rtol"] == 1e-9 and s["solver"]["max_it"] == 777
+
+
+def test_sealed_full_tank_is_hydrostatic_up_to_a_constant(tmp_path):
+    # no free surface: only Neumann and inner rows, a pure-Neumann problem whose constant the
+    # assembly fixes by pinning one particle (isph_r_method.md 4). The walls' Neumann rows
+    # remove the linear modes, so one pin makes the matrix regular, and the rows are exact for
+    # the linear field: as for the open tank, the error (mean offset removed) is solver-level
+    s, out = run_still_water(tmp_path, "--ny", "20", "--closed", "true", "-ksp_rtol", "1e-10")
+    assert s["solver"]["all_converged"] and s["solver"]["direct_fallbacks"] == 0
+    assert s["pinned_blocks"] == 1
+    assert s["metrics"]["p_error_max_rel"] < 1e-5
+    with h5py.File(out) as f:
+        g = f["particles"]
+        fl = g["kind"][...] == 0
+        # the pinned particle is inside the water, not flagged as a free surface
+        assert not g["free_surface"][...][fl].any()
+
+
+def test_sealed_tank_keeps_one_pin_per_step(tmp_path):
+    s, out = run_still_water(tmp_path, "--ny", "10", "--closed", "true", "--dt", "0.005",
+                             "--t-end", "0.1")
+    with h5py.File(out) as f:
+        assert (f["steps"]["pinned_blocks"][...] == 1).all()
+    # hydrostatic balance holds: spurious speeds far below sqrt(g h) (the open tank's stress
+    # criterion, 1e-3 sqrt(g h))
+    assert s["time_stepping"]["u_max"] < 1e-3 * (9.81 * 0.5) ** 0.5
+
+
+def test_droplet_with_no_neighbours_falls_freely(tmp_path):
+    # one particle 0.3 m above the water: no neighbour within the support, so no pressure
+    # force, and the scheme integrates constant gravity exactly (u* = u + g dt, x += dt (u +
+    # u*) / 2): the deviation from Y - g t^2 / 2 is rounding only
+    s, out = run_still_water(tmp_path, "--ny", "10", "--droplet", "0.5,0.8", "--dt", "0.0025",
+                             "--t-end", "0.15")
+    assert s["solver"]["all_converged"]
+    with h5py.File(out) as f:
+        t = f["probes"]["time"][...]
+        y = f["probes"]["droplet_y"][...]
+        gid = json.loads(f["meta"].attrs["info"])["droplet_gid"]
+        g = f["particles"]
+        k = np.flatnonzero(g["gid"][...] == gid)[0]
+        # its row is a block of its own with no Dirichlet row (the fixed detector of this case
+        # does not flag it), so the assembly pins it: p = 0, the ambient pressure it should have
+        assert g["row_type"][k] == 3 and g["pressure"][k] == 0.0
+        assert (f["steps"]["pinned_blocks"][...] == 1).all()
+    assert t[-1] == pytest.approx(0.15) and len(t) == 61
+    np.testing.assert_allclose(y, 0.8 - 0.5 * 9.81 * t ** 2, rtol=0, atol=1e-9)
