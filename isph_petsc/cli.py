@@ -9,14 +9,15 @@ converge or a blow-up (non-finite values, collapsed time step).
 import os
 import sys
 
-from .config import COMMON_PARAMS, ConfigError, flags_with_values, parse_params
+from .config import (COMMON_PARAMS, ConfigError, config_tokens, flags_with_values, parse_params,
+                     read_config)
 from .petsc_setup import split_petsc_args
 
 RUN_FLAGS = {"--output", "--summary", "--restart", "--checkpoint-interval", "--retry-half-dt"}
 USAGE = ("usage: isph-petsc run CASE [--PARAM VALUE ...] [--output FILE.h5] [--summary FILE.json] "
          "[--checkpoint-interval S] [--restart FILE.checkpoint.h5] [--retry-half-dt N] [--quiet] "
-         "[PETSc options]\n       isph-petsc cases\n       isph-petsc plot FILE.h5 "
-         "[--out DIR]")
+         "[PETSc options]\n       isph-petsc run [CASE] --config FILE.toml [overrides ...]\n"
+         "       isph-petsc cases\n       isph-petsc plot FILE.h5 [--out DIR]")
 
 
 def _launch_rank():
@@ -50,22 +51,66 @@ def cmd_cases():
           "(default beside the output), --checkpoint-interval SECONDS (simulated; default "
           "t_end/10, 0 = none; written to FILE.checkpoint.h5), --restart FILE.checkpoint.h5, "
           "--retry-half-dt N (a step that blows up or whose solve fails is taken again with half "
-          "the dt, up to N times; default 0), --quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
+          "the dt, up to N times; default 0), --config FILE.toml (a run file: case = \"NAME\" and "
+          "the tables [params], [run], [petsc]; flags given on the command line override it), "
+          "--quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
     return 0
+
+
+def _take_config(argv):
+    """(path or None, argv without --config PATH); ConfigError if it is given twice or empty."""
+    path, rest, i = None, [], 0
+    while i < len(argv):
+        tok = argv[i]
+        key, eq, val = tok.partition("=")
+        if key == "--config":
+            if path is not None:
+                raise ConfigError("--config is given twice; give one run file (flags on the "
+                                  "command line override its entries)")
+            if not eq:
+                if i + 1 >= len(argv) or argv[i + 1].startswith("-"):
+                    raise ConfigError("--config needs a file: --config FILE.toml")
+                val = argv[i + 1]
+                i += 1
+            path = val
+        else:
+            rest.append(tok)
+        i += 1
+    return path, rest
 
 
 def cmd_run(argv):
     from .cases import CASE_MODULES, load
+    origin = ""
+    try:
+        cfg_path, argv = _take_config(argv)
+        cfg = read_config(cfg_path) if cfg_path is not None else None
+    except ConfigError as e:
+        return _err(str(e))
+    if cfg is not None and cfg["case"] is not None:
+        if argv and not argv[0].startswith("-") and argv[0] != cfg["case"]:
+            return _err(f"run {argv[0]} contradicts case = {cfg['case']!r} in --config "
+                        f"{cfg_path!r}; give the case in one place")
+        if not argv or argv[0].startswith("-"):
+            argv = [cfg["case"]] + argv
+            origin = f" (case = in --config {cfg_path!r})"
     if not argv or argv[0].startswith("-"):
         return _err("run needs a case name: one of " + ", ".join(CASE_MODULES) + "\n" + USAGE)
     name = argv[0]
     try:
         case = load(name)
     except KeyError:
-        return _err(f"unknown case {name!r}; the cases are: {', '.join(CASE_MODULES)} "
+        return _err(f"unknown case {name!r}{origin}; the cases are: {', '.join(CASE_MODULES)} "
                     "(isph-petsc cases lists their parameters)")
     params_def = _case_params(case)
     app, petsc = split_petsc_args(argv[1:], flags_with_values(params_def) | RUN_FLAGS)
+    if cfg is not None:
+        # the file's entries first: the command line's flags come later and override them
+        try:
+            ptoks, rtoks, xtoks = config_tokens(cfg, params_def, name, cfg_path)
+        except ConfigError as e:
+            return _err(str(e))
+        app, petsc = ptoks + rtoks + app, xtoks + petsc
     run_opts = {"output": os.path.join("results", f"{name}.h5"), "summary": None, "quiet": False,
                 "restart": None, "checkpoint-interval": None, "retry-half-dt": "0"}
     rest = []

@@ -2,6 +2,7 @@
 validated at the door with one clear message naming the value and the fix (ConfigError, exit 2).
 """
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Optional, Sequence
 
@@ -130,3 +131,118 @@ def parse_params(params, args, case_name):
 
 def flags_with_values(params):
     return {p.flag for p in params}
+
+
+# ---------------------------------------------------------------------------------------------
+# Run files: `isph-petsc run --config FILE.toml` (TOML, read with the standard tomllib)
+# ---------------------------------------------------------------------------------------------
+
+CONFIG_SECTIONS = ("case", "params", "run", "petsc")
+CONFIG_RUN_KEYS = {"output": str, "summary": str, "restart": str,
+                   "checkpoint_interval": (int, float), "retry_half_dt": int, "quiet": bool}
+CONFIG_EXAMPLE = 'case = "dam_break"\n[params]\ndx = 0.015\n[petsc]\nksp_type = "bcgs"'
+
+
+def read_config(path):
+    """The run file at ``path`` as {"case": str or None, "params": {}, "run": {}, "petsc": {}}.
+    Every problem (missing file, TOML syntax, an unknown section or key, a value of the wrong
+    type) raises one ConfigError that names the file, the entry and the fix. Parameter values
+    are checked against the case later (config_tokens), when the case is known."""
+    import tomllib
+    where = f"--config {path!r}"
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{where}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{where}: is a directory; give a TOML run file") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{where}: not a text file ({e.reason}); give a TOML run file, "
+                          f"e.g.\n{CONFIG_EXAMPLE}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{where}: not valid TOML: {e}. A run file looks like:\n"
+                          f"{CONFIG_EXAMPLE}") from None
+    unknown = [k for k in raw if k not in CONFIG_SECTIONS]
+    if unknown:
+        raise ConfigError(f"{where}: unknown entry {unknown[0]!r}; a run file has case = "
+                          f"\"NAME\" and the tables [params], [run] and [petsc]")
+    case = raw.get("case")
+    if case is not None and not isinstance(case, str):
+        raise ConfigError(f"{where}: case = {case!r} must be a case name in quotes, e.g. "
+                          "case = \"dam_break\"")
+    out = {"case": case}
+    for sec in ("params", "run", "petsc"):
+        tab = raw.get(sec, {})
+        if not isinstance(tab, dict):
+            raise ConfigError(f"{where}: {sec} must be a table: write [{sec}] on its own line "
+                              "with key = value lines below it")
+        for k, v in tab.items():
+            if isinstance(v, dict):
+                raise ConfigError(f"{where}: [{sec}] {k} is a table; give a value, "
+                                  f"e.g. {k} = 0.5")
+        out[sec] = dict(tab)
+    for k, v in out["run"].items():
+        want = CONFIG_RUN_KEYS.get(k)
+        if want is None:
+            raise ConfigError(f"{where}: [run] {k} is not a run option; they are: "
+                              f"{', '.join(CONFIG_RUN_KEYS)}")
+        if isinstance(v, bool) and want is not bool or not isinstance(v, want):
+            kind = {str: "a string in quotes", bool: "true or false", int: "an integer"}.get(
+                want, "a number")
+            raise ConfigError(f"{where}: [run] {k} = {v!r} must be {kind}")
+    for k, v in out["petsc"].items():
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", k):
+            raise ConfigError(f"{where}: [petsc] {k!r} is not a PETSc option name; write it "
+                              "without the dash, e.g. ksp_type = \"gmres\"")
+        if isinstance(v, (list, dict)) or isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{where}: [petsc] {k} = {v!r} must be one string, number or "
+                              "true/false")
+    return out
+
+
+def _token(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def config_tokens(cfg, params, case_name, path):
+    """(parameter tokens, run-flag tokens, PETSc tokens) of a run file read by read_config,
+    for ``case_name``. The command line comes after them, so its flags override the file's
+    (a repeatable parameter such as --probe adds to the file's list). Each parameter is
+    converted and checked here, so a bad value is reported with the file it came from."""
+    where = f"--config {path!r}"
+    by_name = {p.name: p for p in params}
+    ptoks = []
+    for k, v in cfg["params"].items():
+        p = by_name.get(k.replace("-", "_"))
+        if p is None:
+            raise ConfigError(f"{where}: [params] {k} is not a parameter of case "
+                              f"{case_name!r}; it takes: {', '.join(sorted(by_name))} (see: "
+                              "isph-petsc cases)")
+        values = v if isinstance(v, list) else [v]
+        if isinstance(v, list) and not p.repeat:
+            raise ConfigError(f"{where}: [params] {k} = {v!r}: give one value (only repeatable "
+                              "parameters such as probe take a list)")
+        for one in values:
+            if isinstance(one, (list, dict)):
+                raise ConfigError(f"{where}: [params] {k}: a list of plain values, please")
+            try:
+                p.convert(_token(one))
+            except ConfigError as e:
+                raise ConfigError(f"{where}: [params] {k}: {e}") from None
+            ptoks += [p.flag, _token(one)]
+    rtoks = []
+    for k, v in cfg["run"].items():
+        if k == "quiet":
+            rtoks += ["--quiet"] if v else []
+        else:
+            rtoks += ["--" + k.replace("_", "-"), _token(v)]
+    xtoks = []
+    for k, v in cfg["petsc"].items():
+        if v is True:
+            xtoks.append("-" + k)          # a flag option, e.g. isph_no_direct_fallback = true
+        elif v is not False:               # false: left out
+            xtoks += ["-" + k, _token(v)]
+    return ptoks, rtoks, xtoks

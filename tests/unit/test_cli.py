@@ -42,7 +42,71 @@ BAD = [
     (["run", "still_water", "--checkpoint-interval", "-1"], 2, "--checkpoint-interval '-1'"),
     (["run", "still_water", "--retry-half-dt", "11"], 2, "--retry-half-dt '11'"),
     (["run", "still_water", "--restart", "/nonexistent.checkpoint.h5"], 2, "/nonexistent.checkpoint.h5"),
+    (["run", "still_water", "--droplet", "0.5"], 2, "--droplet '0.5': expected X,Y in metres"),
+    (["run", "still_water", "--droplet", "0.5,0.51"], 2, "must be more than a kernel support"),
+    (["run", "still_water", "--droplet", "0.0,0.8"], 2, "from the side walls"),
+    (["run", "still_water", "--closed", "true", "--droplet", "0.5,0.8"], 2,
+     "--droplet needs a free surface"),
+    (["run", "still_water", "--config", "/nonexistent.toml"], 2,
+     "--config '/nonexistent.toml': no such file"),
+    (["run", "still_water", "--config"], 2, "--config needs a file"),
 ]
+
+# malformed run files: (file text, what the one message must say); the file is run as
+# isph-petsc run --config FILE.toml
+BAD_CONFIG = [
+    ('case = "still_water"\n[params]\nny = = 3\n', "not valid TOML: Invalid value (at line 3"),
+    ('case = "still_water"\n[params]\nnyy = 3\n',
+     "[params] nyy is not a parameter of case 'still_water'"),
+    ('case = "still_water"\n[params]\nny = "ten"\n', "[params] ny: --ny 'ten': expected int"),
+    ('case = "still_water"\n[params]\nny = 1\n', "[params] ny: --ny 1: must be >= 2"),
+    ('case = "still_water"\n[params]\nny = [10, 20]\n', "[params] ny = [10, 20]: give one value"),
+    ('case = "still_water"\n[paramz]\nny = 3\n', "unknown entry 'paramz'"),
+    ('case = "still_water"\nparams = 3\n', "params must be a table"),
+    ('case = 3\n', "case = 3 must be a case name in quotes"),
+    ('case = "nosuch"\n', "unknown case 'nosuch' (case = in --config"),
+    ('case = "still_water"\n[run]\nquiet = 1\n', "[run] quiet = 1 must be true or false"),
+    ('case = "still_water"\n[run]\noutputt = "a.h5"\n', "[run] outputt is not a run option"),
+    ('case = "still_water"\n[petsc]\n"-ksp_type" = "cg"\n', "is not a PETSc option name"),
+    ('case = "still_water"\n[params]\nny = 10\nt_end = 0\n[petsc]\nksp_rtoll = 1e-6\n',
+     "PETSc option(s) -ksp_rtoll given but not read"),
+    ('\x00\xff\xfe binary', "not a text file"),
+]
+
+
+@pytest.mark.parametrize("text,message", BAD_CONFIG, ids=[str(i) for i in range(len(BAD_CONFIG))])
+def test_malformed_run_file_is_reported_clearly(tmp_path, text, message):
+    cfg = tmp_path / "run.toml"
+    cfg.write_bytes(text.encode("latin-1"))
+    out = tmp_path / "o.h5"
+    p = run_cli(["run", "--config", str(cfg), "--output", str(out), "--quiet"])
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert message in p.stderr, p.stderr
+    assert str(cfg) in p.stderr or "PETSc option" in p.stderr      # names the file
+    assert p.stderr.count("error:") == 1
+    assert not out.exists() and not (tmp_path / "o.summary.json").exists()
+
+
+def test_run_file_sets_case_params_and_solver_and_the_command_line_overrides_it(tmp_path):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('# a solver study\ncase = "still_water"\n[params]\nny = 10\nt_end = 0\n'
+                   f'[run]\noutput = "{tmp_path / "a.h5"}"\nquiet = true\n'
+                   '[petsc]\nksp_type = "bcgs"\npc_type = "jacobi"\nksp_rtol = 1e-8\n')
+    p = run_cli(["run", "--config", str(cfg)])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "a.summary.json").read_text())
+    assert (s["solver"]["ksp_type"], s["solver"]["pc_type"], s["solver"]["rtol"]) == \
+        ("bcgs", "jacobi", 1e-8)
+    assert s["n_fluid"] == 10 * 19               # ny = 10 over 0.5 m: dx 0.05, 19 columns
+    # flags after the file override it; the case may be repeated if it agrees
+    p = run_cli(["run", "still_water", "--config", str(cfg), "--ny", "12", "-pc_type", "ilu",
+                 "--output", str(tmp_path / "b.h5")])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "b.summary.json").read_text())
+    assert (s["solver"]["ksp_type"], s["solver"]["pc_type"]) == ("bcgs", "ilu")
+    assert s["n_fluid"] == 12 * 23
+    p = run_cli(["run", "dam_break", "--config", str(cfg), "--output", str(tmp_path / "c.h5")])
+    assert p.returncode == 2 and "run dam_break contradicts case = 'still_water'" in p.stderr
 
 
 @pytest.mark.parametrize("args,code,message", BAD, ids=[" ".join(b[0][1:]) or b[0][0] for b in BAD])
