@@ -15,6 +15,16 @@ step), and lost particles are at most 1 % of the fluid (volume within 1 %). Then
 * sloshing (fixed step sweep and 20 forcing periods): the walls feed energy in, so the bound is
   on speeds: the 99th percentile particle speed in every snapshot below 2 sqrt(g d), twice the
   long-wave speed of the fill (a runaway spray particle shows in u_max, reported, not here).
+* sealed full tank (still water with a roof, no free surface): the pressure is fixed only up to
+  a constant, so every step's matrix must have exactly one pinned block; then as still water,
+  |p - rho g (h - y) - c| <= 1 % rho g h with c the mean offset, and speeds < 1e-3 sqrt(g h).
+* a droplet with no neighbours (one particle released above still water): it must fall
+  freely until it comes within a kernel support of the surface. The scheme integrates a
+  constant acceleration exactly (u* = u + g dt, x = x + dt (u + u*) / 2, no pressure force on
+  a lone particle), so the bound is rounding: |y - (Y - g t^2 / 2)| <= 1e-9 m.
+* time-step limit: the fixed-step sweep (dt* = dt sqrt(g/h)) and the adaptive sweep (--courant
+  C, dt = C dx / u_max) of the dam break and sloshing at two resolutions, each judged by the
+  criteria above; the stable limit is the largest value below which every run passes.
 * solver failure: -ksp_max_it 5 must be caught: with the LU fallback the run completes and
   counts every fallback; without it (-isph_no_direct_fallback) the run stops with exit 3 and a
   message naming DIVERGED_MAX_IT.
@@ -23,8 +33,8 @@ The nominal Courant numbers are C = dt u_ref / dx with u_ref = 2 sqrt(g h) for t
 (the surge front's speed) and sqrt(g d) for sloshing; C95 is the 95th percentile over the steps
 of dt u_max / dx, with u_max the fastest particle.
 
-    python bench/stress.py                 # every scenario (about 40 min, one core)
-    python bench/stress.py --quick         # short versions (about 1.5 min)
+    python bench/stress.py                 # every scenario (about 50 min)
+    python bench/stress.py --quick         # short versions (about 1 min)
     python bench/stress.py --keep-dir DIR  # keep the outputs in DIR; reuse those already there
 
 Writes bench/results/stress{,_quick}.{json,md}.
@@ -59,21 +69,47 @@ def scenarios(quick):
                     ["still_water", "--ny", "20", "--jitter", f"{j:g}", "--dt", "0.0025",
                      "--t-end", repr(n * 0.0025), "--snapshot-every", repr(n * 0.0025 / 20)],
                     {"h": 0.5}))
+    n = 40 if quick else 400
+    out.append(("closed_full_tank", "closed",
+                ["still_water", "--ny", "20", "--closed", "true", "--dt", "0.0025", "--t-end",
+                 repr(n * 0.0025), "--snapshot-every", repr(n * 0.0025 / 20)], {"h": 0.5}))
+    out.append(("droplet_no_neighbours", "droplet",
+                ["still_water", "--ny", "20", "--droplet", "0.5,0.8", "--dt", "0.0025",
+                 "--t-end", "0.25" if quick else "0.4"], {"h": 0.5, "X": 0.5, "Y": 0.8}))
+    if not quick:
+        # the remedy the blow-up message names for a disordered start: shifting on
+        out.append(("still_water_jitter_0.3_shifting_2", "jitter",
+                    ["still_water", "--ny", "20", "--jitter", "0.3", "--shifting", "2", "--dt",
+                     "0.0025", "--t-end", "1.0", "--snapshot-every", "0.05"], {"h": 0.5}))
     h_b = 0.6
+    dam_dts = (0.008, 0.032) if quick else (0.008, 0.016, 0.024, 0.032, 0.048, 0.064, 0.096, 0.128,
+                                            0.192)
+    dam_cs = (1.0,) if quick else (0.25, 0.5, 1.0, 1.5, 2.0)     # --courant <= 2
     for n in ((10,) if quick else (20, 40)):
-        for ds in ((0.008, 0.032) if quick else (0.008, 0.016, 0.024, 0.032)):
-            t_end = (4.0 if quick else 8.0) * math.sqrt(h_b / G)
+        t_end = (4.0 if quick else 8.0) * math.sqrt(h_b / G)
+        dam = {"h": h_b, "l": 1.2, "w": 5.366 * h_b, "n": n}
+        for ds in dam_dts:
             out.append((f"dam_break_{n}_dtstar_{ds:g}", "dam",
                         ["dam_break", "--dx", repr(h_b / n), "--dt-star", f"{ds:g}", "--t-end",
                          repr(t_end), "--checkpoint-interval", "0"],
-                        {"h": h_b, "l": 1.2, "w": 5.366 * h_b, "n": n, "C": 2 * ds * n}))
+                        dict(dam, C=2 * ds * n, sweep=(f"dam_break {n}x{2 * n}", "dt*", ds))))
+        for c in dam_cs:
+            out.append((f"dam_break_{n}_courant_{c:g}", "dam",
+                        ["dam_break", "--dx", repr(h_b / n), "--courant", f"{c:g}", "--t-end",
+                         repr(t_end), "--checkpoint-interval", "0"],
+                        dict(dam, sweep=(f"dam_break {n}x{2 * n}", "courant", c))))
     d = 0.12
     for ny in ((10,) if quick else (10, 20)):
-        for ds in ((0.008, 0.032) if quick else (0.008, 0.016, 0.032)):
+        for ds in ((0.008, 0.032) if quick else (0.008, 0.016, 0.032, 0.064, 0.128)):
             out.append((f"sloshing_{ny}_dtstar_{ds:g}", "slosh",
                         ["sloshing", "--ny", str(ny), "--dt-star", f"{ds:g}", "--t-end",
                          "1.5" if quick else "3", "--checkpoint-interval", "0"],
-                        {"d": d, "C": ds * ny}))
+                        {"d": d, "C": ds * ny, "sweep": (f"sloshing ny {ny}", "dt*", ds)}))
+        for c in (() if quick else (0.25, 0.5, 1.0, 1.5, 2.0)):
+            out.append((f"sloshing_{ny}_courant_{c:g}", "slosh",
+                        ["sloshing", "--ny", str(ny), "--courant", f"{c:g}", "--t-end", "3",
+                         "--checkpoint-interval", "0"],
+                        {"d": d, "sweep": (f"sloshing ny {ny}", "courant", c)}))
     if not quick:
         # snapshots every 0.075 s as in the 3 s runs (the speed criterion reads snapshots)
         out.append(("sloshing_long", "slosh", ["sloshing", "--ny", "20", "--t-end", "30",
@@ -141,7 +177,32 @@ def judge(kind, extra, rc, err, path):
     figs = {"u_max": ts.get("u_max"), "C95": float(np.percentile(cn, 95)) if cn.size else None,
             "steps": s["steps"], "wall_time_s": s["wall_time_s"],
             "lost": lost, "density_error_rms_mean": ts.get("density_error_rms_mean")}
-    if kind == "still":
+    if kind == "closed":
+        h = extra["h"]
+        with h5py.File(path) as f:
+            pinned = f["steps"]["pinned_blocks"][...]
+        crit.append(("one pinned block in every step's matrix (no free surface)",
+                     f"{int(pinned.min())}-{int(pinned.max())} in {pinned.size} steps",
+                     bool((pinned == 1).all())))
+        perr = s["metrics"]["p_error_max_rel"]
+        crit.append(("|p - rho g (h - y) - c| <= 1 % rho g h at the end", f"{perr:.2e}",
+                     perr <= 0.01))
+        um = max(float(e["umax"].max()), ts.get("u_max", 0.0))
+        crit.append(("max speed < 1e-3 sqrt(g h)", f"{um:.2e} m/s = {um / math.sqrt(G * h):.1e} "
+                     "sqrt(g h)", um < 1e-3 * math.sqrt(G * h)))
+        figs.update(p_error=perr, max_speed=um, pinned=int(pinned.max()))
+    elif kind == "droplet":
+        with h5py.File(path) as f:
+            t = f["probes"]["time"][...]
+            y = f["probes"]["droplet_y"][...]
+            hs = float(json.loads(f["meta"].attrs["numerics"])["h_factor"]) * dx
+        exact = extra["Y"] - 0.5 * G * t ** 2
+        free = y > extra["h"] + 2.0 * hs          # more than a support above the surface
+        dev = float(np.abs(y - exact)[free].max())
+        crit.append(("free fall while isolated: |y - (Y - g t^2/2)| <= 1e-9 m",
+                     f"{dev:.1e} m over {int(free.sum())} steps", dev <= 1e-9 and free.sum() > 10))
+        figs.update(free_fall_error=dev, isolated_steps=int(free.sum()))
+    elif kind == "still":
         h = extra["h"]
         perr = s["metrics"]["p_error_max_rel"]
         crit.append(("|p - rho g (h - y)| <= 1 % rho g h at the end", f"{perr:.2e}", perr <= 0.01))
@@ -168,18 +229,55 @@ def judge(kind, extra, rc, err, path):
         avail = rho0 * G * area * (h - area / w) / 2
         gain = float((e["E"] - e["E"][0]).max() / avail)
         crit.append(("E(t) - E(0) <= 1 % of the releasable energy", f"{gain:+.2e}", gain <= 0.01))
-        figs.update(energy_gain=gain, C_nominal=extra["C"],
+        figs.update(energy_gain=gain, C_nominal=extra.get("C"),
                     energy_left=float((e["E"][-1] - e["E"][0]) / avail))
     elif kind == "slosh":
         d = extra["d"]
         p99 = float(e["p99"].max())
         crit.append(("p99 speed in every snapshot < 2 sqrt(g d)",
                      f"{p99 / math.sqrt(G * d):.2f} sqrt(g d)", p99 < 2 * math.sqrt(G * d)))
-        figs.update(p99_max=p99, C_nominal=extra["C"])
+        figs.update(p99_max=p99, C_nominal=extra.get("C"))
         m = s["metrics"]
         if "p1_impact_interval_max_rel_err" in m:
             figs["impact_interval_max_rel_err"] = m["p1_impact_interval_max_rel_err"]
     return crit, figs
+
+
+def limits(rows):
+    """Per swept family (case and resolution, fixed or adaptive step): the values run, those
+    that pass every criterion, the largest of them, and each failure with what failed. The
+    failures need not sit above the limit: energy creation is worst at the smallest steps."""
+    fam = {}
+    for r in rows:
+        sw = r.get("sweep")
+        if sw:
+            fam.setdefault((sw[0], sw[1]), []).append((sw[2], r))
+    out = []
+    for (case, mode), runs in fam.items():
+        runs.sort(key=lambda vr: vr[0])
+        passing = [v for v, r in runs if r["passed"]]
+        fails = []
+        for v, r in runs:
+            if not r["passed"]:
+                short = lambda c: ("lost " if c.startswith("lost") else "energy " if
+                                   c.startswith("E(t)") else "p99 speed " if
+                                   c.startswith("p99") else "")
+                bad = [short(c) + m for c, m, ok in r["criteria"] if not ok]
+                fails.append({"value": v, "blew_up": not r["criteria"][0][2],
+                              "failed": "; ".join(bad)})
+        # the limit: the top of the unbroken run of passing values from the first that passes
+        # (a pass above a failure is reported in "passing" but does not extend the limit)
+        limit, started = None, False
+        for v, r in runs:
+            if r["passed"]:
+                limit, started = v, True
+            elif started:
+                break
+        out.append({"case": case, "mode": mode, "values": [v for v, _ in runs],
+                    "passing": passing, "limit": limit,
+                    "limit_is_top": limit is not None and limit == runs[-1][0],
+                    "failures": fails})
+    return out
 
 
 def table(rows, quick):
@@ -202,6 +300,24 @@ def table(rows, quick):
         L.append(f"| {r['name']} | {g('C_nominal', '{:.2f}')} | {g('C95', '{:.2f}')} | "
                  f"{g('u_max')} | {g('steps', '{}')} | {g('lost', '{}')} | "
                  f"{g('energy_gain', '{:+.2e}')} | {g('wall_time_s', '{:.0f}')} |")
+    lim = limits(rows)
+    if lim:
+        L += ["", "Time-step sweeps: fixed step (dt* = dt sqrt(g/h), h the column height or the "
+              "fill depth) and adaptive step (--courant C, dt = C dx / u_max), each run judged "
+              "by the criteria above. A failure is a blow-up only where it says so.", "",
+              "The limit is the top of the unbroken run of passing values from the smallest "
+              "that passes; '>=' where that is the largest value swept (for --courant, 2 is "
+              "the largest the option takes).", "",
+              "| case | step | swept | pass | stable limit | fails (measured) |",
+              "|---|---|---|---|---|---|"]
+        for m in lim:
+            fmt = lambda vs: ", ".join(f"{v:g}" for v in vs) or "none"
+            top = ("none" if m["limit"] is None else
+                   (">= " if m["limit_is_top"] else "") + f"{m['limit']:g}")
+            fl = "; ".join(f"{f['value']:g}: " + ("blow-up, " if f["blew_up"] else "")
+                           + f["failed"] for f in m["failures"]) or "-"
+            L.append(f"| {m['case']} | {m['mode']} | {fmt(m['values'])} | {fmt(m['passing'])} "
+                     f"| {top} | {fl} |")
     return "\n".join(L) + "\n"
 
 
@@ -223,9 +339,12 @@ def main(argv=None):
             rows.append({"name": name, "command": "isph-petsc run " + " ".join(args),
                          "criteria": crit, "figures": figs,
                          "passed": all(ok for _, _, ok in crit)})
+            if "sweep" in extra:
+                rows[-1]["sweep"] = list(extra["sweep"])
             print(f"{name}: {'pass' if rows[-1]['passed'] else 'FAIL'} "
                   + "; ".join(f"{c}: {m}" for c, m, _ in crit), flush=True)
-    write_results(a.out, "stress_quick" if a.quick else "stress", {"rows": rows}, table(rows, a.quick))
+    write_results(a.out, "stress_quick" if a.quick else "stress",
+                  {"rows": rows, "limits": limits(rows)}, table(rows, a.quick))
 
 
 if __name__ == "__main__":

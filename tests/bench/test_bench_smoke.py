@@ -123,7 +123,9 @@ def test_stress_quick(tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     rows = {r["name"]: r for r in json.loads((tmp_path / "stress_quick.json").read_text())["rows"]}
     for name in ("still_water_500_steps", "still_water_jitter_0.2", "ksp_max_it_5_with_fallback",
-                 "ksp_max_it_5_no_fallback"):
+                 "ksp_max_it_5_no_fallback", "closed_full_tank", "droplet_no_neighbours"):
         assert rows[name]["passed"], rows[name]["criteria"]
     assert all(r["criteria"] for r in rows.values())
-    assert "| scenario | criterion | measured | pass |" in (tmp_path / "stress_quick.md").read_text()
+    md = (tmp_path / "stress_quick.md").read_text()
+    assert "| scenario | criterion | measured | pass |" in md and "Time-step sweeps" in md
+
