@@ -129,3 +129,20 @@ def test_stress_quick(tmp_path):
     md = (tmp_path / "stress_quick.md").read_text()
     assert "| scenario | criterion | measured | pass |" in md and "Time-step sweeps" in md
 
+
+def test_restart_equivalence_quick(tmp_path):
+    """10 + 10 steps of a dam break and of sloshing, restarted on 1 and across 1 <-> 2 ranks:
+    the serial restarts are bitwise equal, the cross-rank ones within rounding (1e-9 dx, the
+    bound of test_restart)."""
+    p = subprocess.run([sys.executable, "bench/restart_equivalence.py", "--quick", "--out",
+                        str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = json.loads((tmp_path / "restart_equivalence_quick.json").read_text())["rows"]
+    assert len(rows) == 8
+    for r in rows:
+        if "skipped" in r:
+            continue
+        assert r["same_particles"]
+        if r["ranks"] == "1to1":          # (the no-restart 2-rank row is within rounding too)
+            assert r["bitwise"], r
+        assert r["dx_max_over_dx"] < 1e-9, r
