@@ -32,7 +32,7 @@ import tempfile
 import h5py
 import numpy as np
 
-from results_io import ROOT, write_results
+from results_io import ROOT, mpirun_env, write_results
 
 OUT = os.path.join(ROOT, "bench", "results")
 G = 9.81
@@ -55,8 +55,7 @@ def launch(ranks, args, out):
         if mpirun is None:
             return None
         cmd = [mpirun, "-n", str(ranks), "--oversubscribe"] + cmd
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=mpirun_env())
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed (exit {p.returncode}): "
                            f"{(p.stderr + p.stdout).strip()[-600:]}")

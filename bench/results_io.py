@@ -27,6 +27,22 @@ def run_isph(args, name, run_dir, reuse_dir=None):
     return code, err, summary, out
 
 
+# variables an MPI singleton (a parent Python that imported mpi4py, e.g. pytest after collecting
+# tests/mpi) leaves in the environment of its children: an mpirun started with them exits 1
+# without a word as soon as its ranks initialise MPI
+_SINGLETON_PREFIXES = ("PMIX_", "ORTE_", "OMPI_APP_CTX_", "OMPI_COMM_WORLD_", "OMPI_MCA_ess",
+                       "OMPI_MCA_orte_", "OMPI_MCA_pmix")
+
+
+def mpirun_env():
+    """The environment for launching ``mpirun`` from a benchmark: this one without what an
+    enclosing MPI singleton left behind, and with running as root allowed (the containers'
+    default user)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(_SINGLETON_PREFIXES)}
+    env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    return env
+
+
 def write_results(out, stem, data, md):
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, stem + ".json"), "w") as f:

@@ -18,11 +18,11 @@ import subprocess
 import sys
 import tempfile
 
-from results_io import write_results
+from results_io import mpirun_env, write_results
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+ENV = mpirun_env()
 H = 0.6                  # preset b's column height
 
 
