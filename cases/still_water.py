@@ -15,6 +15,7 @@ Two robustness variants (bench/stress.py):
   row; it must fall freely, y(t) = Y - g t^2 / 2 (probes droplet_x, droplet_y), until it meets
   the water. The side walls are raised above it.
 """
+import math
 import re
 
 import numpy as np
@@ -67,7 +68,8 @@ def build(prm, numerics):
         drop = _parse_droplet(prm["droplet"], L, h, dx, numerics)
         one, _ = fluid_block(drop[0], drop[1], 1, 1, dx, rho0)
         parts.append(one)
-        wall_top = lattice_count(drop[1] + 2.0 * dx, dx, "the raised wall height") * dx
+        # side walls raised to the first whole spacing at least 2 dx above the droplet
+        wall_top = math.ceil((drop[1] + 2.0 * dx) / dx - 1e-9) * dx
     tank = rectangular_tank(L, wall_top, dx, n_dummy=3, rho0=rho0, closed=closed)
     ps = assemble_scene_particles(parts + [tank])
     drop_gid = int(nx * prm["ny"]) if drop is not None else None
@@ -99,10 +101,10 @@ def build(prm, numerics):
     probes = {"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])}
     if drop is not None:
         def droplet(axis):
-            def probe(ctx):
-                k = np.flatnonzero(ctx.ps.gid == drop_gid)
-                # NaN on a rank that does not hold it (the probes are reduced over the ranks)
-                return float(ctx.ps.x[k[0], axis]) if k.size else float("nan")
+            def probe(ctx):         # collective: the owner's value, -inf elsewhere, maxed
+                k = np.flatnonzero((ctx.ps.gid == drop_gid) & ctx.owned)
+                return float(ctx.decomp.allmax(float(ctx.ps.x[k[0], axis]) if k.size
+                                               else -math.inf))
             return probe
         probes.update(droplet_x=droplet(0), droplet_y=droplet(1))
     info = {"depth": h, "length": L, "closed": closed,
@@ -127,6 +129,10 @@ def _parse_droplet(text, L, h, dx, numerics):
     if not (gap < x < L - gap):
         raise ConfigError(f"--droplet {text!r}: X = {x:g} m must be more than a kernel support "
                           f"({gap:g} m) from the side walls, inside (0, {L:g}) m")
+    if y > h + 2.0 * L:
+        raise ConfigError(f"--droplet {text!r}: Y = {y:g} m is more than twice the tank length "
+                          f"above the water (the side walls are raised above the droplet); "
+                          f"give Y up to {h + 2.0 * L:g} m")
     if y <= h + gap:
         raise ConfigError(f"--droplet {text!r}: Y = {y:g} m must be more than a kernel support "
                           f"({gap:g} m) above the water surface at {h:g} m, so it has no "
