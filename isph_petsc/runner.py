@@ -131,6 +131,8 @@ LIKELY_CAUSE = {
                "the fluid, or a collapsed pair) or a time step too large for the flow",
     "wall_guard": "a particle pushed back from a wall with a non-finite velocity",
     "shift": "the shifting displacement of a particle with a degenerate neighbourhood",
+    "thrown": "a pressure gradient or shift over a degenerate neighbourhood threw a fluid "
+              "particle outside the domain widened by its own size in this step",
 }
 
 
@@ -150,8 +152,9 @@ def check_finite(stepper, decomp, step, tnow, dt, limit):
     first = int(decomp.allmin(local))
     if first < len(order):
         stage = order[first]
-        what = ("a runaway particle in the 'predict' stage" if stage == "runaway" else
-                f"non-finite values after the '{stage}' stage")
+        what = {"runaway": "a runaway particle in the 'predict' stage",
+                "thrown": "a fluid particle thrown out of the domain by the end of the step"
+                }.get(stage, f"non-finite values after the '{stage}' stage")
         raise SimulationError(
             f"the flow blew up at step {step}, t = {tnow:.6g} s: {what}; dt was {dt:.3g} s "
             f"({limit}). Likely cause: {LIKELY_CAUSE[stage]}. "

@@ -27,6 +27,7 @@ from .kernels.free_surface import near_surface
 from .kernels import rankine
 from .kernels.gradients import (MIN_CORRECTION_DET, corrected_gradient, mls_gradient,
                                 summation_density, viscous_acceleration)
+from .kernels.neighbors import count_outside
 from .kernels.probes import fluid_components
 from .kernels.walls import free_slip_velocity
 from .kernels.shifting import shifting_displacement, velocity_change_of_shift, wall_guard
@@ -275,11 +276,11 @@ class Stepper:
         self.timer.add("petsc_assembly", stats.setup_time_s)
         t = self._timed("ksp_solve", t + stats.setup_time_s)
         ps.p[:] = pressure_of_particles(ps, system, sol)
-        # fluid Dirichlet rows are the free surface (also a particle with too few neighbours
-        # for a row, e.g. a lone droplet), but not a particle pinned to make a block without a
-        # free surface regular (a sealed full tank): it is inside the water, and flagged as
-        # surface it would stay pinned under the fixed detector and bend the shifting and the
-        # density term around it
+        # fluid Dirichlet rows are the free surface, but not a particle pinned to make a block
+        # without a Dirichlet row regular: in a sealed full tank it is inside the water, and
+        # flagged as surface it would stay pinned under the fixed detector and bend the
+        # shifting and the density term around it. (A lone droplet is such a block of one row:
+        # pinned at p = 0 every step; the mixed detector flags it as a splash particle anyway.)
         ps.free_surface[:] = ((system.row_type == rankine.DIRICHLET) & self.fluid
                               & ~system.pinned_mask)
         self.halo(ps.p, ps.free_surface)
@@ -380,13 +381,11 @@ class Stepper:
         ustar[d] = ustar[ps.parent[d]]
         ps.x[fl] = x_n[fl] + dt * ustar[fl]
         self._check("predict", ustar)
-        b = self.runaway_box
-        xf = ps.x[fl]
-        if self.bad_stage is None and not (
-                (xf[:, 0] >= b[0]).all() and (xf[:, 0] <= b[1]).all()
-                and (xf[:, 1] >= b[2]).all() and (xf[:, 1] <= b[3]).all()):
+        # a backstop for a velocity that ran away without moving the particle far yet (the
+        # end-of-step check below catches the step that throws one): stop here on every rank
+        # if any rank found one, before the neighbour search; the runner reports it
+        if self.bad_stage is None and count_outside(ps.x, ps.kind, FLUID, *self.runaway_box):
             self.bad_stage = "runaway"
-        # stop here on every rank if any rank found one: the runner reports it (or retries)
         if self.decomp.allmax(int(self.bad_stage is not None)):
             if self.bad_stage is None:
                 self.bad_stage = "elsewhere"
@@ -503,6 +502,11 @@ class Stepper:
             for k in ("uncorrected_gradients", "wall_guard_moves", "shift_capped"):
                 if k in info:
                     info[k] = int(dec.allsum(info[k]))
+        # a particle this step's correction or shift threw outside the widened domain: the
+        # step is reported (check_finite reduces bad_stage over the ranks) and a retry with
+        # --retry-half-dt takes this step again, not the next one
+        if self.bad_stage is None and count_outside(ps.x, ps.kind, FLUID, *self.runaway_box):
+            self.bad_stage = "thrown"
         self.step_info = info
         if s.probes:
             self.sample_probes(t, time_now + dt)

@@ -119,3 +119,14 @@ def nearest_mean_distance(x, indptr, indices, k, out):
         for t in range(m):
             acc += best[t]
         out[i] = acc / m if m > 0 else 0.0
+
+
+@njit(cache=True)
+def count_outside(x, kind, which, x0, x1, y0, y1):
+    """How many particles of kind ``which`` lie outside the box [x0, x1] x [y0, y1] (a NaN
+    coordinate counts as outside). No arrays are made."""
+    n = 0
+    for i in range(x.shape[0]):
+        if kind[i] == which and not (x0 <= x[i, 0] <= x1 and y0 <= x[i, 1] <= y1):
+            n += 1
+    return n

@@ -100,22 +100,25 @@ def test_retry_is_refused_on_several_ranks_and_checked(tmp_path):
     assert p.returncode == 2 and "--retry-half-dt 'x'" in p.stderr
 
 
-def test_a_runaway_particle_is_caught_before_the_neighbour_search(tmp_path):
+def test_a_particle_thrown_out_is_caught_in_the_step_that_threw_it(tmp_path):
     # a finite but absurd pressure gradient (-1e12 Pa/m along x: away from the left wall, so
-    # the wall guard leaves it) throws one particle ~3e3 m in a step, in still water, which has
-    # no domain box to remove it. Unchecked, the next neighbour
-    # search tried to allocate a cell grid reaching out to it (MemoryError, found with 30 %
-    # jitter); now that step stops at the predict stage with the run's one message
+    # the wall guard leaves it) throws one particle ~3e3 m in step 25, in still water, which has
+    # no domain box to remove it. Unchecked, the next neighbour search tried to allocate a cell
+    # grid reaching out to it (MemoryError, found with 30 % jitter); now step 25 itself stops
+    # with the run's one message
     sw = ["run", "still_water", "--ny", "10", "--dt", "0.0025", "--t-end", "0.1", "--quiet"]
     p, out = run_poisoned(tmp_path, 25, 1, value="-1e12", base=sw)
     assert p.returncode == 3, p.stderr
     err = p.stderr
-    assert "step 26," in err and "a runaway particle in the 'predict' stage" in err, err
+    assert "step 25," in err and "thrown out of the domain by the end of the step" in err, err
     assert "Traceback" not in err and err.count("error:") == 1
     assert not out.exists()
     with h5py.File(str(out) + ".partial") as f:
         assert f["meta"].attrs["status"].startswith("failed")
-    # the step is retried like any other failure
+    # and it is that step a retry takes again: the one-off poison is not repeated, so the
+    # halved step goes through and the run ends at t_end
     p, out = run_poisoned(tmp_path, 25, 1, "--retry-half-dt", "1", value="-1e12", name="re",
                           base=sw)
-    assert p.returncode == 3 and "failed also with dt halved 1 time(s)" in p.stderr, p.stderr
+    assert p.returncode == 0, p.stderr
+    ts = json.loads((tmp_path / "re.summary.json").read_text())["time_stepping"]
+    assert ts["retries"] == 1 and ts["retried_steps"] == [25]

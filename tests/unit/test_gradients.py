@@ -69,7 +69,9 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
     # a velocity jump (a sheet of fast fluid over still fluid): the corrected gradient across
     # the jump is steep, and a large shift along it would overshoot; the limited update keeps
     # every component inside the range of the particle and its fluid neighbours (an
-    # interpolated value lies within its data), so it cannot create kinetic energy out of range
+    # interpolated value lies within its data), so no component overshoots what the
+    # neighbourhood holds (the speed, limited per component, stays within sqrt(2) of the
+    # fastest neighbour's)
     x, vol, nbr, inner = cloud(jitter=0.2)
     u = np.where(x[:, 1:2] > 0.65, [[3.0, 0.0]], [[0.0, 0.0]])
     u = u + np.random.default_rng(5).normal(0.0, 0.2, u.shape)
