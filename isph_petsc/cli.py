@@ -72,6 +72,8 @@ def _take_config(argv):
                     raise ConfigError("--config needs a file: --config FILE.toml")
                 val = argv[i + 1]
                 i += 1
+            if not val:
+                raise ConfigError("--config needs a file: --config FILE.toml")
             path = val
         else:
             rest.append(tok)

@@ -148,8 +148,16 @@ def read_config(path):
     Every problem (missing file, TOML syntax, an unknown section or key, a value of the wrong
     type) raises one ConfigError that names the file, the entry and the fix. Parameter values
     are checked against the case later (config_tokens), when the case is known."""
-    import tomllib
     where = f"--config {path!r}"
+    try:
+        import tomllib                 # the standard library from Python 3.11
+    except ImportError:
+        try:
+            import tomli as tomllib    # the same parser, from PyPI, for older Pythons
+        except ImportError:
+            raise ConfigError(f"{where}: reading run files needs Python 3.11 or newer (tomllib) "
+                              "or the tomli package (pip install tomli); or give the options on "
+                              "the command line") from None
     try:
         with open(path, "rb") as f:
             raw = tomllib.load(f)
@@ -191,6 +199,15 @@ def read_config(path):
             kind = {str: "a string in quotes", bool: "true or false", int: "an integer"}.get(
                 want, "a number")
             raise ConfigError(f"{where}: [run] {k} = {v!r} must be {kind}")
+        # the command line's own checks, here with the file named
+        if k == "checkpoint_interval" and not v >= 0:
+            raise ConfigError(f"{where}: [run] checkpoint_interval = {v!r}: give the simulated "
+                              "seconds between checkpoints (>= 0; 0 = none)")
+        if k == "retry_half_dt" and not 0 <= v <= 10:
+            raise ConfigError(f"{where}: [run] retry_half_dt = {v!r}: give how many times a "
+                              "failed step may be retried with half the time step (0-10)")
+        if k == "output" and not v.endswith((".h5", ".hdf5")):
+            raise ConfigError(f"{where}: [run] output = {v!r}: give a file name ending in .h5")
     for k, v in out["petsc"].items():
         if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", k):
             raise ConfigError(f"{where}: [petsc] {k!r} is not a PETSc option name; write it "
@@ -243,6 +260,6 @@ def config_tokens(cfg, params, case_name, path):
     for k, v in cfg["petsc"].items():
         if v is True:
             xtoks.append("-" + k)          # a flag option, e.g. isph_no_direct_fallback = true
-        elif v is not False:               # false: left out
+        else:                              # false: "-key false", as PETSc reads booleans
             xtoks += ["-" + k, _token(v)]
     return ptoks, rtoks, xtoks

@@ -50,6 +50,8 @@ BAD = [
     (["run", "still_water", "--config", "/nonexistent.toml"], 2,
      "--config '/nonexistent.toml': no such file"),
     (["run", "still_water", "--config"], 2, "--config needs a file"),
+    (["run", "still_water", "--config="], 2, "--config needs a file"),
+    (["run", "still_water", "--droplet", "0.5,5"], 2, "more than twice the tank length"),
 ]
 
 # malformed run files: (file text, what the one message must say); the file is run as
@@ -71,6 +73,10 @@ BAD_CONFIG = [
     ('case = "still_water"\n[params]\nny = 10\nt_end = 0\n[petsc]\nksp_rtoll = 1e-6\n',
      "PETSc option(s) -ksp_rtoll given but not read"),
     ('\x00\xff\xfe binary', "not a text file"),
+    ('case = "still_water"\n[run]\nretry_half_dt = 11\n', "[run] retry_half_dt = 11: give how"),
+    ('case = "still_water"\n[run]\ncheckpoint_interval = -1\n',
+     "[run] checkpoint_interval = -1: give the simulated seconds"),
+    ('case = "still_water"\n[run]\noutput = "a.txt"\n', "[run] output = 'a.txt': give a file"),
 ]
 
 
