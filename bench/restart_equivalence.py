@@ -16,7 +16,7 @@ For each case a fixed-step run of 2N steps on one rank is the reference. Then:
 Reported per run: max |dx| / dx, max |du| / sqrt(g h), max |dp| / (rho g h) over all particles
 (matched by gid), and the largest difference of the wall-pressure probe history.
 
-    python bench/restart_equivalence.py           # about 3 min on 2 cores
+    python bench/restart_equivalence.py           # about 2 min on 2 cores
     python bench/restart_equivalence.py --quick   # fewer steps
 
 Writes bench/results/restart_equivalence{,_quick}.{json,md}.
@@ -24,15 +24,12 @@ Writes bench/results/restart_equivalence{,_quick}.{json,md}.
 import argparse
 import math
 import os
-import shutil
-import subprocess
-import sys
 import tempfile
 
 import h5py
 import numpy as np
 
-from results_io import ROOT, mpirun_env, write_results
+from results_io import ROOT, run_isph, write_results
 
 OUT = os.path.join(ROOT, "bench", "results")
 G = 9.81
@@ -48,17 +45,15 @@ def cases(quick):
              0.008 * math.sqrt(hs / G), hs, hs / 10, n)]
 
 
-def launch(ranks, args, out):
-    cmd = [sys.executable, "-m", "isph_petsc", "run", *args, "--output", out, "--quiet"]
-    if ranks > 1:
-        mpirun = shutil.which("mpirun")
-        if mpirun is None:
-            return None
-        cmd = [mpirun, "-n", str(ranks), "--oversubscribe"] + cmd
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=mpirun_env())
-    if p.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed (exit {p.returncode}): "
-                           f"{(p.stderr + p.stdout).strip()[-600:]}")
+def launch(ranks, args, path):
+    """The run's output path, or None if mpirun is not installed; a failed run is an error."""
+    d, name = os.path.split(os.path.splitext(path)[0])
+    code, err, _, out = run_isph(args, name, d, ranks=ranks)
+    if code is None:
+        return None
+    if code != 0:
+        raise RuntimeError(f"isph-petsc run {' '.join(args)} on {ranks} rank(s) failed "
+                           f"(exit {code}): {err.strip()[-600:]}")
     return out
 
 
@@ -73,6 +68,9 @@ def state(path):
 
 
 def compare(a, b, dx, h):
+    if a["steps"] != b["steps"]:
+        raise RuntimeError(f"the restarted run took {b['steps']} steps, the reference "
+                           f"{a['steps']}: the comparison would not be at the same time")
     if not np.array_equal(a["gid"], b["gid"]):
         return {"same_particles": False}
     bitwise = all(np.array_equal(a[k], b[k]) for k in ("position", "velocity", "pressure", "p1"))
@@ -106,21 +104,18 @@ def main(argv=None):
                 t1 = repr(float(st["time"][...][st["step"][...] == n][0]))
             # what the number of ranks alone does: the uninterrupted run on 2 ranks
             two = launch(2, base + ["--t-end", t2], pj(name, "two"))
-            if two is not None:
-                r = {"case": name, "ranks": "2, no restart", "restart_step": None}
-                r.update(compare(ref, state(two), dx, h))
-                rows.append(r)
+            r = {"case": name, "ranks": "2, no restart", "restart_step": None}
+            r.update(compare(ref, state(two), dx, h) if two else {"skipped": "mpirun not found"})
+            rows.append(r)
             for first, second in ((1, 1), (2, 1), (1, 2)):
                 tag = f"{first}to{second}"
-                half = launch(first, base + ["--t-end", t1], pj(name, tag, "a"))
-                if half is None:
-                    rows.append({"case": name, "ranks": tag, "skipped": "mpirun not found"})
-                    continue
-                chk = os.path.splitext(half)[0] + ".checkpoint.h5"
-                end = launch(second, base + ["--t-end", t2, "--restart", chk],
-                             pj(name, tag, "b"))
                 r = {"case": name, "ranks": tag, "restart_step": n}
-                r.update(compare(ref, state(end), dx, h))
+                half = launch(first, base + ["--t-end", t1], pj(name, tag, "a"))
+                end = half and launch(second, base + ["--t-end", t2, "--restart",
+                                                      os.path.splitext(half)[0] + ".checkpoint.h5"],
+                                      pj(name, tag, "b"))
+                r.update(compare(ref, state(end), dx, h) if end else
+                         {"skipped": "mpirun not found"})
                 rows.append(r)
                 print(r, flush=True)
     L = ["# Restart equivalence" + (" - quick" if a.quick else ""), "",

@@ -3,23 +3,31 @@ writing the published outputs, STEM.json (the data) and STEM.md (the table, also
 an output directory created if missing (``write_results``)."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def run_isph(args, name, run_dir, reuse_dir=None):
-    """``isph-petsc run ARGS --output RUN_DIR/NAME.h5 --quiet`` from the repository root, unless
-    ``reuse_dir`` already holds NAME.summary.json (then that run is read instead). Returns
-    (exit code, stderr, the summary dict or None if the run failed, the output path)."""
+def run_isph(args, name, run_dir, reuse_dir=None, ranks=1):
+    """``isph-petsc run ARGS --output RUN_DIR/NAME.h5 --quiet`` from the repository root (under
+    ``mpirun -n RANKS`` if ranks > 1), unless ``reuse_dir`` already holds NAME.summary.json
+    (then that run is read instead). Returns (exit code, stderr, the summary dict or None if the
+    run failed, the output path); the exit code is None if mpirun is not installed."""
     if reuse_dir and os.path.exists(os.path.join(reuse_dir, name + ".summary.json")):
         out, code, err = os.path.join(reuse_dir, name + ".h5"), 0, ""
     else:
         out = os.path.join(run_dir, name + ".h5")
-        p = subprocess.run([sys.executable, "-m", "isph_petsc", "run", *args, "--output", out,
-                            "--quiet"], cwd=ROOT, capture_output=True, text=True)
-        code, err = p.returncode, p.stderr
+        cmd = [sys.executable, "-m", "isph_petsc", "run", *args, "--output", out, "--quiet"]
+        if ranks > 1:
+            mpirun = shutil.which("mpirun")
+            if mpirun is None:
+                return None, "mpirun not found", None, out
+            cmd = [mpirun, "-n", str(ranks), "--oversubscribe"] + cmd
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                           env=mpirun_env() if ranks > 1 else None)
+        code, err = p.returncode, (p.stderr + p.stdout if ranks > 1 else p.stderr)
     summary = None
     if code == 0:
         with open(os.path.splitext(out)[0] + ".summary.json") as f:
