@@ -106,10 +106,12 @@ class Stepper:
 
     def _runaway_box(self, ps):
         """(xmin, xmax, ymin, ymax): the scene's domain (or the box of all its particles),
-        widened by its own size on every side. A fluid particle predicted outside it has moved
-        further in one step than any flow of the scene can carry it: the step has blown up.
-        Checked before the neighbour search, whose cell grid spans all particles and would try
-        to allocate a grid reaching out to such a particle."""
+        widened by its own size on every side. A fluid particle outside it has moved further
+        in one step than any flow of the scene can carry it: the step has blown up. Checked at
+        the end of every step ('thrown') and on the predicted positions before the neighbour
+        search ('runaway'), whose cell grid spans all particles and would try to allocate a
+        grid reaching out to such a particle. Without a domain the box comes from the
+        particles the stepper starts with (a restarted run's, walls included)."""
         if self.scene.domain is not None:
             x0, x1, y0, y1 = (float(v) for v in self.scene.domain)
         else:
