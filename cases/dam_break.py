@@ -7,7 +7,10 @@ Presets (the seed's two cases; any of --l --h --w overrides the preset's value):
   b  l/h = 2, w/h = 5.366: pressure on the right wall at h1/h = 0.1833 against Buchner (2002)
      / Zhou et al. (1999), H = h = 0.6 m, p/(rho g h) against t sqrt(g/h)
 Resolution: dx (default min(l, h)/40, the seed's 40x80); the seed's 60x120, 80x160 and
-100x200 are dx = min(l, h)/60, /80, /100. Probes: p1 (the seed's sensor, right wall at
+100x200 are dx = min(l, h)/60, /80, /100. A column width or height that is not a whole number
+of spacings is filled with the nearest whole number (geometry.lattice_fill, with a warning):
+info l and h are the sizes filled, l_requested and h_requested the ones given, and the probe
+height and the scales use the filled sizes. Probes: p1 (the seed's sensor, right wall at
 0.1833 h), front (/probes/front, from the left wall, spray excluded), column_height (residual
 column at the left wall), volume; ``--probe NAME=X,Y`` adds wall-pressure sensors.
 """
@@ -19,7 +22,7 @@ import numpy as np
 
 from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
-from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_count, rectangular_tank
+from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.probes import ColumnHeight, FluidVolume, SurgeFront, WallPressure
 from isph_petsc.scene import Scene
 
@@ -84,25 +87,39 @@ def build(prm, numerics):
         # 5.3e-4 against 5.1e-4 with 8, at half the cost of the dominant stage
         numerics = dataclasses.replace(numerics, n_theta=4)
     pre = PRESETS[prm["preset"]]
-    l = prm["l"] if prm["l"] is not None else pre["l"]
-    h = prm["h"] if prm["h"] is not None else pre["h"]
+    l_req = prm["l"] if prm["l"] is not None else pre["l"]
+    h_req = prm["h"] if prm["h"] is not None else pre["h"]
     w = prm["w"] if prm["w"] is not None else pre["w"]
-    top = prm["tank_height"] if prm["tank_height"] is not None else pre["tank_height"] / pre["h"] * h
-    dx = prm["dx"] if prm["dx"] is not None else min(l, h) / 40.0
+    top = (prm["tank_height"] if prm["tank_height"] is not None
+           else pre["tank_height"] / pre["h"] * h_req)
+    dx = prm["dx"] if prm["dx"] is not None else min(l_req, h_req) / 40.0
     rho0, g = prm["rho0"], prm["g"]
+    # the column is the nearest whole number of spacings each way (particles on the dx lattice,
+    # volume dx^2); l and h are the sizes really filled (the requested ones when whole). The
+    # checks, the probe height and the physics scales (front / l, p / (rho g h), sqrt(h/g))
+    # all use these: they describe the fluid that is there
+    fill_l = lattice_fill(l_req, dx, "--l", "the column is {} m wide")
+    fill_h = lattice_fill(h_req, dx, "--h", "the column is {} m high")
+    nx, ny = fill_l.count, fill_h.count
+    l, h = fill_l.length, fill_h.length
+
+    def filled(opt, req, fill):            # "--l 1 m" or "--l 1 m, filled 0.99 m"
+        return f"{opt} {req:g} m" + (f", filled {fill.length:g} m" if fill.warning else "")
+
     if w < l + 2 * dx:
-        raise ConfigError(f"--w {w:g} m: the tank must be longer than the column (--l {l:g} m) "
-                          f"by at least two spacings ({2 * dx:g} m)")
+        raise ConfigError(f"--w {w:g} m: the tank must be longer than the column "
+                          f"({filled('--l', l_req, fill_l)}) by at least two spacings "
+                          f"({2 * dx:g} m)")
     if top < h:
-        raise ConfigError(f"--tank-height {top:g} m is below the column height --h {h:g} m")
-    if min(l, h) / dx < 4:
+        raise ConfigError(f"--tank-height {top:g} m is below the column height "
+                          f"{filled('--h', h_req, fill_h)}; raise --tank-height or lower --h")
+    if min(nx, ny) < 4:
         raise ConfigError(f"--dx {dx:g} m leaves fewer than 4 particles across the column "
-                          f"({min(l, h):g} m); use --dx <= {min(l, h) / 4:g}")
-    if max(l, h) / dx > 2000:
-        raise ConfigError(f"--dx {dx:g} m gives more than 2000 particles along the column; "
-                          "use a larger --dx")
-    nx = lattice_count(l, dx, "--l (column width)")
-    ny = lattice_count(h, dx, "--h (column height)")
+                          f"({min(nx, ny)} across {min(l_req, h_req):g} m); use --dx <= "
+                          f"{min(l_req, h_req) / 4:g}")
+    if max(nx, ny) > 2000:
+        raise ConfigError(f"--dx {dx:g} m gives more than 2000 particles along the column "
+                          f"({max(nx, ny)} along {max(l_req, h_req):g} m); use a larger --dx")
     fluid, _ = fluid_block(dx, dx, nx, ny, dx, rho0)
     tank = rectangular_tank(w, top, dx, n_dummy=3, rho0=rho0, exact=False)
     ps = assemble_scene_particles([fluid, tank])
@@ -116,7 +133,8 @@ def build(prm, numerics):
         probes[name] = WallPressure(x, y)
     t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
     fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None else DT_STAR) * tscale
-    info = {"preset": prm["preset"], "l": l, "h": h, "w": w, "tank_height": top,
+    info = {"preset": prm["preset"], "l": l, "h": h, "l_requested": l_req, "h_requested": h_req,
+            "w": w, "tank_height": top,
             "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": tscale, "nx": nx, "ny": ny,
             "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": FRONT_SHIFT,
             "impact_level": IMPACT_LEVEL}
@@ -129,7 +147,8 @@ def build(prm, numerics):
                  shifting=SHIFTING, gamma=GAMMA,
                  snapshot_every=t_end / 40.0 if t_end > 0 else None,
                  domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
-                 probes=probes, metrics=metrics, info=info)
+                 probes=probes, metrics=metrics, info=info,
+                 warnings=[f.warning for f in (fill_l, fill_h) if f.warning])
 
 
 def impact_time(t, p, level=IMPACT_LEVEL):

@@ -21,7 +21,9 @@ Presets (any of --ny --length --height --depth --a0 --period --t-end overrides t
              the record up to the first particle lost (faltinsen_comparison).
 When the tank length is not a whole number of spacings the wall rows take the nearest whole
 number (geometry.rectangular_tank, exact=False) and the fluid columns are centred between the
-walls (gaps within dx/4 of dx).
+walls (gaps within dx/4 of dx). With --dx (and no --ny) a fill depth that is not a whole number
+of spacings gets the nearest whole number of rows (geometry.lattice_fill, with a warning): info
+depth is the depth filled, depth_requested the one given.
 
 --frame inertial (default): the tank's walls and dummies move with the sway law and carry its
 velocity into the Neumann condition; p1 and eta move with the tank. --frame tank: fixed walls
@@ -35,7 +37,7 @@ import numpy as np
 
 from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
-from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_count, rectangular_tank
+from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.motion import Sway
 from isph_petsc.particles import FLUID
 from isph_petsc.pressure_system import with_case_defaults
@@ -93,17 +95,29 @@ def build(prm, numerics):
         numerics = dataclasses.replace(numerics, n_theta=4)
     pre = PRESETS[prm["preset"]]
     v = {k: prm[k] if prm[k] is not None else pre[k] for k in PRESET_KEYS}
-    L, H, d = v["length"], v["height"], v["depth"]
-    if d >= H:
-        raise ConfigError(f"--depth {d:g} m must be below the tank --height {H:g} m")
+    L, H, d_req = v["length"], v["height"], v["depth"]
+    fill = None
     if prm["ny"] is None and prm["dx"] is not None:
-        ny = lattice_count(d, prm["dx"], "--depth (fill depth)")
+        # --dx: the depth holds the nearest whole number of rows; d is the depth really filled,
+        # and the still level, the time scale and p / (rho g d) use it (the fluid that is
+        # there). A whole depth keeps dx = d / ny, as with --ny (runs unchanged bit for bit)
+        fill = lattice_fill(d_req, prm["dx"], "--depth", "the fill is {} m deep",
+                            unit="rows of particles")
+        ny, d = fill.count, fill.length
+        dx = prm["dx"] if fill.warning else d / ny
+        if ny < 4:
+            raise ConfigError(f"--dx {prm['dx']:g} m leaves fewer than 4 particles over the fill "
+                              f"depth ({ny} over --depth {d_req:g} m); use --dx <= "
+                              f"{d_req / 4:g} or give --ny")
     else:
-        ny = v["ny"]
-    dx = d / ny
-    if prm["dx"] is not None and abs(prm["dx"] - dx) > 1e-9 * dx:
-        raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {ny} (depth {d:g} m gives "
-                          f"dx = {dx:g} m); give one of them")
+        ny, d = v["ny"], d_req
+        dx = d / ny
+        if prm["dx"] is not None and abs(prm["dx"] - dx) > 1e-9 * dx:
+            raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {ny} (depth {d:g} m gives "
+                              f"dx = {dx:g} m); give one of them")
+    if d >= H:
+        raise ConfigError(f"--depth {d_req:g} m must be below the tank --height {H:g} m"
+                          + (f" (filled {d:g} m with dx = {dx:g} m)" if d != d_req else ""))
     # fluid columns centred between the walls: at x = dx, 2 dx, ... when l is a whole number
     # of spacings, else the nearest whole number with the gaps shared equally
     nx = int(round(L / dx)) - 1
@@ -121,7 +135,8 @@ def build(prm, numerics):
     y_still = d + 0.5 * dx                   # the top of the still lattice's cells
     tscale = math.sqrt(d / g)
     t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_end"]
-    info = {"preset": prm["preset"], "length": L, "height": H, "depth": d, "a0": v["a0"],
+    info = {"preset": prm["preset"], "length": L, "height": H, "depth": d,
+            "depth_requested": d_req, "a0": v["a0"],
             "period": v["period"], "direction": list(pre["direction"]), "closed": pre["closed"],
             "frame": prm["frame"], "ny": ny, "nx": nx, "fluid_x0": x0, "probe_p1": [0.0, y1]}
     if faltinsen:
@@ -130,7 +145,8 @@ def build(prm, numerics):
                   t_end=t_end, time_scale=tscale, shifting=2.0, gamma=0.05,
                   fixed_dt=(prm["dt_star"] if prm["dt_star"] is not None
                             else DT_STAR * min(1.0, pre["ny"] / ny)) * tscale,
-                  snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info)
+                  snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info,
+                  warnings=[fill.warning] if fill is not None and fill.warning else [])
     if prm["frame"] == "inertial":
         scene.wall_motion = [(ps.kind != FLUID, law)]      # the whole tank, rigidly
         scene.probes = {"p1": MovingWallPressure(0.0, y1, law)}

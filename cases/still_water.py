@@ -3,7 +3,9 @@
 Tank 1.0 m long, water depth 0.5 m; Ny particles over the depth (dx = h/Ny): wall row at y = 0,
 fluid rows at y = dx .. h, the top row (y = h) is the free surface (p = 0), Neumann on the walls.
 The analytic pressure is p = rho g (h - y). The probe is the seed's Table 4 point: the fluid
-particle at x = 0.5 m one spacing above the bottom (p/(rho g) = h - dx exactly).
+particle at x = 0.5 m one spacing above the bottom (p/(rho g) = h - dx exactly). A --length that
+is not a whole number of spacings is built as the nearest whole number (geometry.lattice_fill,
+with a warning; info length is the length built, length_requested the one given).
 
 Two robustness variants (bench/stress.py):
 * --closed true: a roof wall row one spacing above the top fluid row, so the tank is sealed and
@@ -21,7 +23,7 @@ import re
 import numpy as np
 
 from isph_petsc.config import ConfigError, Param
-from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_count, rectangular_tank
+from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.particles import FLUID
 from isph_petsc.scene import Scene
 
@@ -45,15 +47,21 @@ PARAMS = (
 
 
 def build(prm, numerics):
-    h, L = prm["depth"], prm["length"]
+    h, L_req = prm["depth"], prm["length"]
     dx = h / prm["ny"]
     if prm["dx"] is not None:
         if abs(prm["dx"] - dx) > 1e-9 * dx:
             raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {prm['ny']} (depth {h:g} m "
                               f"gives dx = {dx:g} m); give one of them")
-    nx = lattice_count(L, dx, "--length") - 1
+    # the tank is the nearest whole number of spacings long (the fluid fills it on the dx
+    # lattice); L is the length really built (the requested one when whole), for the walls,
+    # the probe at L/2 and the droplet's bounds
+    fill = lattice_fill(L_req, dx, "--length", "the tank is {} m long", unit="spacings")
+    L = fill.length
+    nx = fill.count - 1
     if nx < 2:
-        raise ConfigError(f"--length {L:g} m holds fewer than 2 fluid columns at dx = {dx:g} m")
+        raise ConfigError(f"--length {L_req:g} m holds fewer than 2 fluid columns at dx = {dx:g} m"
+                          f" ({nx}); use --length >= {3 * dx:g}")
     rho0, g = prm["rho0"], prm["g"]
     closed = prm["closed"]
     fluid, top = fluid_block(dx, dx, nx, prm["ny"], dx, rho0, jitter=prm["jitter"],
@@ -107,13 +115,14 @@ def build(prm, numerics):
                                                else -math.inf))
             return probe
         probes.update(droplet_x=droplet(0), droplet_y=droplet(1))
-    info = {"depth": h, "length": L, "closed": closed,
+    info = {"depth": h, "length": L, "length_requested": L_req, "closed": closed,
             "analytic": "p = rho0 g (depth - y)" + (" + const" if closed else "")}
     if drop is not None:
         info.update(droplet=list(drop), droplet_gid=drop_gid)
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=0.0,
                  t_end=prm["t_end"] or 0.0, metrics=metrics, free_surface="fixed",
-                 time_scale=float(np.sqrt(h / g)), probes=probes, info=info)
+                 time_scale=float(np.sqrt(h / g)), probes=probes, info=info,
+                 warnings=[fill.warning] if fill.warning else [])
 
 
 def _parse_droplet(text, L, h, dx, numerics):

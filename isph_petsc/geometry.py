@@ -9,20 +9,66 @@ dummies of the corner block (k1 dx, k2 dx outside both faces) take the corner as
 extrapolated with the full gradient from both faces' Neumann data.
 """
 import math
+from typing import NamedTuple, Optional
 
 import numpy as np
 
 from .particles import DUMMY, FLUID, WALL, ParticleSet
 
 
-def lattice_count(length, dx, what):
-    """Number of spacings dx in length, which must be a whole number to within 1e-6."""
+WHOLE_TOL = 1e-6     # relative: length/dx within this of a whole number k counts as k spacings
+
+
+def _nearest_count(length, dx):
+    """(length/dx, the nearest whole number of spacings at least 1, whether it is whole)."""
     n = length / dx
-    k = int(round(n))
-    if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
+    k = max(1, int(round(n)))
+    return n, k, abs(n - k) <= WHOLE_TOL * max(1.0, n)
+
+
+def lattice_count(length, dx, what):
+    """Number of spacings dx in length, which must be a whole number (at least 1) to within
+    1e-6 relative; ValueError naming ``what`` otherwise. For builders that need exactness
+    (rectangular_tank with exact=True); a case filling a length with fluid uses lattice_fill."""
+    n, k, whole = _nearest_count(length, dx)
+    if not whole:
         raise ValueError(f"{what} = {length:g} m is not a whole number of particle spacings "
                          f"dx = {dx:g} m ({n:.4f}); choose dx so that it divides {length:g}")
     return k
+
+
+class LatticeFill(NamedTuple):
+    count: int                 # whole number of spacings dx, at least 1
+    length: float              # the length filled: count dx, or the requested one when whole
+    warning: Optional[str]     # None when the requested length was whole, else the message
+
+
+def lattice_fill(length, dx, option, result, unit="particles"):
+    """Fills ``length`` with the nearest whole number of spacings dx (at least 1) instead of
+    refusing a length that is not a whole number of them: the particles stay on the dx
+    lattice with volume dx^2, so the size really filled is count dx.
+
+    Returns LatticeFill(count, length, warning). When the requested length is a whole number
+    of spacings to within 1e-6 relative, length is the requested length itself (not count dx,
+    which may differ in the last bit: such runs stay bitwise what they were) and warning is
+    None; otherwise length = count dx and warning is one line for the user, e.g.
+      warning: --l 1 m is not a whole number of spacings dx = 0.03 m (33.33); filled with 33
+      particles: the column is 0.99 m wide (-1.0 %)
+    option names the input ("--l"), result describes the size filled with {} for its value
+    in m ("the column is {} m wide"), unit what count counts ("particles", "spacings").
+    Checking the count (too few particles, a column taller than its tank) is the caller's."""
+    n, k, whole = _nearest_count(length, dx)
+    if whole:
+        return LatticeFill(k, length, None)
+    actual = k * dx
+    digits = 2                  # enough digits to show that n is not k
+    while digits < 8 and f"{n:.{digits}f}" == f"{k:.{digits}f}":
+        digits += 1
+    rel = 100.0 * (actual / length - 1.0) if length > 0 else math.inf
+    rel_text = f"{rel:+.1f}" if abs(rel) >= 0.05 else f"{rel:+.1e}"
+    return LatticeFill(k, actual, f"warning: {option} {length:g} m is not a whole number of "
+                       f"spacings dx = {dx:g} m ({n:.{digits}f}); filled with {k} {unit}: "
+                       f"{result.format(f'{actual:g}')} ({rel_text} %)")
 
 
 def fluid_block(x0, y0, nx, ny, dx, rho0, jitter=0.0, rng=None, keep_top_row_height=False):

@@ -64,6 +64,15 @@ def build_scene(case, params):
             setattr(scene, name, params[name])
     ps = scene.particles
     scene.particles = ps.take(spatial_order(ps.x, scene.dx))
+    # the case's warnings (a length filled with the nearest whole number of spacings): said
+    # once, by rank 0 (every rank builds the scene; without petsc4py loaded, as from a test,
+    # there is one process), and kept with the case's facts (scene.info, written to /meta)
+    if scene.warnings:
+        scene.info["geometry_warnings"] = list(scene.warnings)
+        petsc = sys.modules.get("petsc4py.PETSc")
+        if petsc is None or petsc.COMM_WORLD.getRank() == 0:
+            for w in scene.warnings:
+                print(w, file=sys.stderr, flush=True)
     return scene
 
 

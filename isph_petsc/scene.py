@@ -40,3 +40,7 @@ class Scene:
     # metrics: f(particles, probe history) -> {name: value}, the case's checks, in the summary
     metrics: Optional[Callable] = None
     info: dict = field(default_factory=dict)   # extra case facts for /meta and the summary
+    # messages for the user from the case's build, one line each, "warning: ..." (e.g. a length
+    # filled with the nearest whole number of spacings, geometry.lattice_fill); the runner's
+    # build_scene prints each once on rank 0 (stderr) and keeps them as info["geometry_warnings"]
+    warnings: list = field(default_factory=list)
