@@ -39,12 +39,55 @@ def _case_params(case):
     return tuple(COMMON_PARAMS) + tuple(case.PARAMS)
 
 
+# a parameter whose default is the case's (None): where its resolved value sits in the scene
+_RESOLVED = {"dx": "dx", "t_end": "t_end", "gamma": "gamma", "courant": "courant", "dt": "fixed_dt",
+             "nu": "nu", "shifting": "shifting", "gradient": "gradient", "free_slip": "free_slip",
+             "clamp_negative_pressure": "clamp_negative_pressure",
+             "free_surface": "free_surface", "snapshot_every": "snapshot_every"}
+_RESOLVED_NUMERICS = {"n_theta": "n_theta", "centre": "centre",
+                      "waterline_dirichlet": "waterline_dirichlet"}
+
+
+def case_defaults(case):
+    """{parameter: the value a run that leaves it unset uses} for the parameters whose default
+    is the case's, from the scene the case builds with every default."""
+    from .config import parse_params
+    from .runner import build_scene
+    params_def = _case_params(case)
+    scene = build_scene(case, parse_params(params_def, [], case.NAME))
+    out = {}
+    for p in params_def:
+        if p.default is not None:
+            continue
+        if p.name in _RESOLVED:
+            out[p.name] = getattr(scene, _RESOLVED[p.name])
+        elif p.name in _RESOLVED_NUMERICS:
+            out[p.name] = getattr(scene.numerics, _RESOLVED_NUMERICS[p.name])
+        elif p.name == "surface_mls":
+            out[p.name] = "linear" if scene.numerics.surface_linear else "same"
+        elif p.name in scene.info:
+            out[p.name] = scene.info[p.name]
+    return out
+
+
+def _show(name, v):
+    if v is None:
+        return {"dt": "adaptive", "snapshot_every": "t_end/40"}.get(name, "none")
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
 def cmd_cases():
     from .cases import all_cases
     for case in all_cases():
         print(f"{case.NAME}: {case.DESCRIPTION}")
+        resolved = case_defaults(case)
         for p in _case_params(case):
-            d = "case default" if p.default is None else p.default
+            if p.default is not None:
+                d = p.default
+            elif p.name in resolved:
+                d = _show(p.name, resolved[p.name])
+            else:
+                d = "none"
             extra = f" [{'|'.join(map(str, p.choices))}]" if p.choices else ""
             print(f"    {p.flag:<14} {p.type.__name__:<6} default {d!s:<10} {p.help}{extra}")
     print("run options: --output FILE.h5 (default results/CASE.h5), --summary FILE.json "

@@ -11,6 +11,24 @@ class ConfigError(ValueError):
     """A bad parameter, option or input file: the message says which value and how to fix it."""
 
 
+# The discretisation's defaults, the one source for the command line (COMMON_PARAMS),
+# ``pressure_system.Numerics()`` and the runner: a test, a benchmark and a user's run that leave a
+# choice unset all get the same value (tests/unit/test_defaults.py checks it). A case may choose
+# otherwise where it says so (e.g. the nodal centre of the dam break), and `isph-petsc cases`
+# prints each case's resolved values.
+NUMERICS_DEFAULTS = {
+    "kernel": "cubic",           # SPH kernel
+    "h_factor": 1.3,             # smoothing length h / dx
+    "r_factor": 0.5,             # Rankine radius R_i / mean distance to the 6 nearest neighbours
+    "n_theta": 8,                # quadrature points on the Rankine circle
+    "mls": "quadratic",          # MLS order of the interpolation F_j
+    "equilibrate": True,         # row equilibration before the KSP
+    "centre": "mls",             # centre term of the inner rows: mls (interpolated) | nodal (p_i)
+    "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
+    "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
+}
+
+
 @dataclass(frozen=True)
 class Param:
     name: str                      # python name; the flag is --name with _ replaced by -
@@ -63,18 +81,21 @@ COMMON_PARAMS = (
     Param("dx", float, None, "particle spacing [m] (default: the case's)", minimum=0.0, unit=" m"),
     Param("t_end", float, None, "simulated time [s] (default: the case's); 0 = the initial "
           "pressure solve only", minimum=0.0, min_inclusive=True, unit=" s"),
-    Param("kernel", str, "cubic", "SPH kernel", choices=("cubic", "wendland")),
-    Param("h_factor", float, 1.3, "smoothing length h/dx", minimum=0.9, maximum=2.0,
-          min_inclusive=True),
-    Param("r_factor", float, 0.5, "Rankine radius R_i / mean 6-neighbour distance",
-          minimum=0.2, maximum=1.0, min_inclusive=True),
+    Param("kernel", str, NUMERICS_DEFAULTS["kernel"], "SPH kernel",
+          choices=("cubic", "wendland")),
+    Param("h_factor", float, NUMERICS_DEFAULTS["h_factor"], "smoothing length h/dx",
+          minimum=0.9, maximum=2.0, min_inclusive=True),
+    Param("r_factor", float, NUMERICS_DEFAULTS["r_factor"], "Rankine radius R_i / mean "
+          "6-neighbour distance", minimum=0.2, maximum=1.0, min_inclusive=True),
     Param("n_theta", int, None, "quadrature points on the Rankine circle (default: the "
           "case's)", minimum=4,
           min_inclusive=True, maximum=64),
-    Param("mls", str, "quadratic", "interpolation F_j", choices=("quadratic", "linear", "shepard", "kernel")),
+    Param("mls", str, NUMERICS_DEFAULTS["mls"], "interpolation F_j",
+          choices=("quadratic", "linear", "shepard", "kernel")),
     Param("gamma", float, None, "weight of the density term in the mixed source (seed Eq. 12; "
           "default: the case's)", minimum=0.0, maximum=0.3, min_inclusive=True),
-    Param("equilibrate", bool, True, "row equilibration before the KSP"),
+    Param("equilibrate", bool, NUMERICS_DEFAULTS["equilibrate"], "row equilibration before the "
+          "KSP"),
     Param("centre", str, None, "centre term of the Rankine rows: the MLS-interpolated value or "
           "the nodal p_i (default: the case's)", choices=("mls", "nodal")),
     Param("surface_mls", str, None, "MLS order of the inner rows within 2h of the free surface: "

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .config import NUMERICS_DEFAULTS
 from .kernels import rankine
 from .kernels.graph import blocks_without_dirichlet, particle_components
 from .kernels.mls import MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD
@@ -22,19 +23,24 @@ R_FLOOR = 0.25      # R_i >= R_FLOOR * dx
 MIN_FLUID_NEIGHBOURS_NEUMANN = 3
 
 
+_D = NUMERICS_DEFAULTS
+
+
 @dataclass(frozen=True)
 class Numerics:
-    """Discretisation choices of the pressure equation (isph_r_method.md 2.3-2.4, 5, 8)."""
-    kernel: str = "cubic"        # cubic | wendland
-    h_factor: float = 1.2        # smoothing length h / dx
-    r_factor: float = 0.5        # R_i / (mean distance to the 6 nearest neighbours)
-    n_theta: int = 8             # quadrature points on the Rankine circle
-    mls: str = "quadratic"       # quadratic | linear | shepard | kernel
-    equilibrate: bool = True     # row scaling before the KSP
-    centre: str = "mls"          # centre term of inner rows: mls (interpolated) | nodal (p_i)
-    surface_linear: bool = False  # inner rows within 2h of the free surface: linear MLS at most
-    waterline_dirichlet: bool = False  # wall particles whose nearest fluid particle is on the
-    # free surface (at or above the water line) get p = 0 instead of a Neumann row
+    """Discretisation choices of the pressure equation (isph_r_method.md 2.3-2.4, 5, 8). The
+    defaults are config.NUMERICS_DEFAULTS, the command line's too."""
+    kernel: str = _D["kernel"]                # cubic | wendland
+    h_factor: float = _D["h_factor"]          # smoothing length h / dx
+    r_factor: float = _D["r_factor"]          # R_i / (mean distance to the 6 nearest neighbours)
+    n_theta: int = _D["n_theta"]              # quadrature points on the Rankine circle
+    mls: str = _D["mls"]                      # quadratic | linear | shepard | kernel
+    equilibrate: bool = _D["equilibrate"]     # row scaling before the KSP
+    centre: str = _D["centre"]                # inner rows' centre term: mls | nodal (p_i)
+    surface_linear: bool = _D["surface_linear"]  # rows within 2h of the surface: linear MLS
+    # wall particles whose nearest fluid particle is on the free surface (at or above the water
+    # line) get p = 0 instead of a Neumann row
+    waterline_dirichlet: bool = _D["waterline_dirichlet"]
 
     def h(self, dx):
         return self.h_factor * dx

@@ -28,11 +28,14 @@ def spatial_order(x, cell):
 
 
 def numerics_from(params):
-    return Numerics(kernel=params["kernel"], h_factor=params["h_factor"],
-                    r_factor=params["r_factor"], n_theta=params["n_theta"] or 8, mls=params["mls"],
-                    equilibrate=params["equilibrate"], centre=params["centre"] or "mls",
-                    surface_linear=params.get("surface_mls") == "linear",
-                    waterline_dirichlet=bool(params.get("waterline_dirichlet")))
+    """The Numerics of the command line's parameters; a choice left unset (None) takes
+    Numerics()'s default here and may take the case's own in its build."""
+    base = Numerics()
+    pick = {k: params.get(k) for k in ("kernel", "h_factor", "r_factor", "n_theta", "mls",
+                                       "equilibrate", "centre", "waterline_dirichlet")}
+    if params.get("surface_mls") is not None:
+        pick["surface_linear"] = params["surface_mls"] == "linear"
+    return dataclasses.replace(base, **{k: v for k, v in pick.items() if v is not None})
 
 
 # common parameters that, when given, replace the scene attribute of the same name

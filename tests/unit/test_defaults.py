@@ -1,0 +1,48 @@
+"""One source of defaults (config.NUMERICS_DEFAULTS): a test or a benchmark that builds
+``Numerics()`` measures the discretisation a user's run gets from the command line, and a case
+changes a choice only where it says so."""
+import dataclasses
+
+import pytest
+
+from isph_petsc.cases import all_cases
+from isph_petsc.cli import _case_params, case_defaults
+from isph_petsc.config import COMMON_PARAMS, NUMERICS_DEFAULTS, parse_params
+from isph_petsc.pressure_system import Numerics
+from isph_petsc.runner import build_scene, numerics_from
+
+# what a case may choose for itself, documented in its module and in the README's case table
+CASE_CHOICES = {"centre", "n_theta", "surface_linear", "waterline_dirichlet"}
+
+
+def test_numerics_defaults_are_the_command_lines():
+    num = Numerics()
+    assert dataclasses.asdict(num) == NUMERICS_DEFAULTS
+    for p in COMMON_PARAMS:
+        if p.name in NUMERICS_DEFAULTS and p.default is not None:
+            assert p.default == NUMERICS_DEFAULTS[p.name], p.name
+    # the command line with nothing given is Numerics() exactly
+    assert numerics_from(parse_params(COMMON_PARAMS, [], "any")) == num
+
+
+@pytest.mark.parametrize("case", all_cases(), ids=lambda c: c.NAME)
+def test_each_case_departs_from_the_defaults_only_where_it_may(case):
+    params = parse_params(_case_params(case), [], case.NAME)
+    scene = build_scene(case, params)
+    base = dataclasses.asdict(Numerics())
+    got = dataclasses.asdict(scene.numerics)
+    changed = {k for k in base if got[k] != base[k]}
+    assert changed <= CASE_CHOICES, changed
+    # and a choice given on the command line wins over the case's
+    given = parse_params(_case_params(case), ["--h-factor", "1.2", "--centre", "mls",
+                                              "--n-theta", "8"], case.NAME)
+    num = build_scene(case, given).numerics
+    assert (num.h_factor, num.centre, num.n_theta) == (1.2, "mls", 8)
+
+
+def test_cases_lists_the_values_a_run_uses():
+    for case in all_cases():
+        res = case_defaults(case)
+        scene = build_scene(case, parse_params(_case_params(case), [], case.NAME))
+        assert res["n_theta"] == scene.numerics.n_theta
+        assert res["gamma"] == scene.gamma and res["dx"] == scene.dx
