@@ -9,7 +9,6 @@ ksp_solve. Each figure is the minimum over --repeat runs in one warm process (nu
 loaded, first call discarded). Also reports numba start-up: a cold compile and a warm (cached) run.
 """
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -19,6 +18,8 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results_io import write_json, write_md  # noqa: E402
 
 
 def one(ny, numerics, solver):
@@ -94,11 +95,10 @@ def main():
                      f"{res['startup']['cold_compile_s']} s, warm cache {res['startup']['warm_cached_s']} s")
     md = "\n".join(lines)
     print(md)
-    os.makedirs(a.out, exist_ok=True)
-    with open(os.path.join(a.out, "assembly_timing.json"), "w") as f:
-        json.dump(res, f, indent=2)
-    with open(os.path.join(a.out, "assembly_timing.md"), "w") as f:
-        f.write(f"Still-water tank, {res['ksp'] if False else rows[0]['ksp']}+{rows[0]['pc']}, rtol 1e-6, {res['cpu']}, PETSc {res['petsc']}, {res['date']}\n\n" + md + "\n")
+    write_json(os.path.join(a.out, "assembly_timing.json"), res)
+    write_md(os.path.join(a.out, "assembly_timing.md"),
+             f"Still-water tank, {rows[0]['ksp']}+{rows[0]['pc']}, rtol 1e-6, {res['cpu']}, PETSc "
+             f"{res['petsc']}, {res['date']}\n\n" + md + "\n")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results_io import stamp, write_json, write_md  # noqa: E402
 OUT = os.path.join(ROOT, "bench", "results")
 L_A, H_B, G = 0.05715, 0.6, 9.81
 
@@ -79,6 +81,7 @@ def write_figures(runs):
         ax.legend(fontsize=8)
         ax.set_title("dam break (a): surge front")
         fig.tight_layout()
+        stamp(fig)
         fig.savefig(os.path.join(OUT, "dam_break_front.png"), dpi=130)
         plt.close(fig)
     if b:
@@ -98,6 +101,7 @@ def write_figures(runs):
         ax.legend(fontsize=8, ncol=2)
         ax.set_title("dam break (b): right-wall pressure at 0.1833 h")
         fig.tight_layout()
+        stamp(fig)
         fig.savefig(os.path.join(OUT, "dam_break_pressure.png"), dpi=130)
         plt.close(fig)
 
@@ -197,11 +201,10 @@ def sweep(jobs):
                      f"| {r['summary']['wall_time_s']:.0f} |")
     md = "\n".join(lines) + "\n"
     print(md)
-    with open(os.path.join(OUT, "dam_break_sweep.md"), "w") as f:
-        f.write(md)
-    with open(os.path.join(OUT, "dam_break_sweep.json"), "w") as f:
-        json.dump([{"option": lab, **{k: v for k, v in r.items() if k != "history"}}
-                   for lab, r in res], f, indent=1)
+    write_md(os.path.join(OUT, "dam_break_sweep.md"), md)
+    write_json(os.path.join(OUT, "dam_break_sweep.json"),
+               {"runs": [{"option": lab, **{k: v for k, v in r.items() if k != "history"}}
+                         for lab, r in res]})
     return 0
 
 
@@ -226,10 +229,8 @@ def main():
     print(md)
     slim = [{k: v for k, v in r.items() if k != "history"} for r in runs]
     tag = "_quick" if args.quick else ""
-    with open(os.path.join(OUT, f"dam_break_study{tag}.json"), "w") as f:
-        json.dump(slim, f, indent=1)
-    with open(os.path.join(OUT, f"dam_break_study{tag}.md"), "w") as f:
-        f.write(md)
+    write_json(os.path.join(OUT, f"dam_break_study{tag}.json"), {"runs": slim})
+    write_md(os.path.join(OUT, f"dam_break_study{tag}.md"), md)
     return 1 if any("error" in r for r in runs) else 0
 
 

@@ -31,7 +31,9 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results_io import ROOT, write_json, write_md  # noqa: E402
+
 OUT = os.path.join(ROOT, "bench", "results")
 
 # (case, arguments, publish its figures, rough single-core minutes on this machine); the runs
@@ -259,11 +261,12 @@ def main(argv=None):
     def write():          # after every finished run, so a long study can be read as it goes
         done = sorted(runs + kept, key=lambda r: order.get(label(r["case"], r["args"]), len(order)))
         cmp = merged(kept_cmp, comparisons(done))
-        with open(jpath, "w") as f:
-            json.dump({"runs": [{k: v for k, v in r.items() if k != "_hist"} for r in done],
-                       "comparisons": cmp}, f, indent=1, default=float)
-        with open(os.path.join(a.out, stem + ".md"), "w") as f:
-            f.write(tables(done, cmp))
+        # through JSON once: numpy scalars become floats, as json.dump(default=float) gave
+        data = json.loads(json.dumps({"runs": [{k: v for k, v in r.items() if k != "_hist"}
+                                               for r in done], "comparisons": cmp},
+                                     default=float))
+        write_json(jpath, data)
+        write_md(os.path.join(a.out, stem + ".md"), tables(done, cmp))
         return done, cmp
     try:
         with ThreadPoolExecutor(max_workers=a.jobs) as ex:

@@ -40,7 +40,7 @@ import time
 
 import numpy as np
 
-from results_io import ROOT, run_isph, write_results
+from results_io import ROOT, run_isph, stamp, write_results
 
 sys.path.insert(0, ROOT)
 OUT = os.path.join(ROOT, "bench", "results")
@@ -310,6 +310,7 @@ def figure(problem, d, path):
     ax.legend(fontsize=7, ncol=2)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
+    stamp(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -19,7 +19,7 @@ import tempfile
 
 import numpy as np
 
-from results_io import write_results
+from results_io import stamp, write_results
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "bench", "results")
@@ -114,6 +114,7 @@ def figure(res, path):
     axes[0, 0].set_ylabel("seconds per pressure solve")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
+    stamp(fig)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

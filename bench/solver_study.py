@@ -40,6 +40,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+from results_io import write_json, write_md  # noqa: E402
 
 METHODS = ("cgs", "bcgs", "gmres")
 METHOD_NAMES = {"cgs": "CGS", "bcgs": "BiCGStab", "gmres": "GMRES"}
@@ -316,7 +318,7 @@ def main(argv=None):
     print(markdown)
 
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "solver_study.md").write_text(markdown)
+    write_md(str(args.out / "solver_study.md"), markdown)
     data = {"mode": mode, "machine": info, "cli": cli, "total_wall_time_s": round(total, 3),
             "n_runs": runner.count, "repeats": repeats, "default_rtol": DEFAULT_RTOL,
             "default_atol": DEFAULT_ATOL,
@@ -324,7 +326,7 @@ def main(argv=None):
                      "table6": {k: {f"{rt:g}": v for rt, v in d.items()}
                                 for k, d in SEED_T6.items()}},
             "table4": t4_data, "table5": t5_data, "table6": t6_data}
-    (args.out / "solver_study.json").write_text(json.dumps(data, indent=2) + "\n")
+    write_json(str(args.out / "solver_study.json"), data)
     print(f"wrote {args.out / 'solver_study.md'} and {args.out / 'solver_study.json'} "
           f"({total:.1f} s)", file=sys.stderr)
     return 0

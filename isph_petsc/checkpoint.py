@@ -148,7 +148,8 @@ def replay(hist, writer, probes, stats_type):
     stats, rows = [], []
     for i in range(len(sv.get("step", []))):
         d = {k: (sv[k][i].decode() if k == "reason_name" else sv[k][i].item()) for k in sv}
-        st = stats_type(**{k: d[k] for k in names})
+        # a field added since the checkpoint was written keeps its default
+        st = stats_type(**{k: d[k] for k in names if k in d})
         stats.append(st)
         rows.append(d)
         writer.append_solve(int(d["step"]), float(d["time"]), st)

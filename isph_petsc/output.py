@@ -26,7 +26,8 @@ FLUSH_EVERY_S = 1.0
 SNAPSHOT_FIELDS = {"position": "x", "velocity": "u", "pressure": "p", "density": "rho",
                    "kind": "kind", "free_surface": "free_surface", "gid": "gid"}
 SOLVER_FIELDS = ("step", "time", "iterations", "reason", "residual_norm", "true_residual_norm",
-                 "rhs_norm", "setup_time_s", "solve_time_s", "n_rows", "nnz")
+                 "rhs_norm", "setup_time_s", "solve_time_s", "n_rows", "nnz", "direct_fallback")
+SOLVER_INT_FIELDS = ("step", "iterations", "reason", "n_rows", "nnz", "direct_fallback")
 
 
 class RunWriter:
@@ -56,7 +57,7 @@ class RunWriter:
         m.attrs["status"] = "running"
         g = self.f.create_group("solver")
         for k in SOLVER_FIELDS:
-            dt = np.int64 if k in ("step", "iterations", "reason", "n_rows", "nnz") else np.float64
+            dt = np.int64 if k in SOLVER_INT_FIELDS else np.float64
             g.create_dataset(k, shape=(0,), maxshape=(None,), dtype=dt, chunks=(256,))
         p = self.f.create_group("probes")
         for k in ("time",) + tuple(probe_names):
@@ -119,7 +120,7 @@ class RunWriter:
         d = stats.as_dict()
         d.update(step=step, time=time)
         self._queue("solver", {k: d[k] for k in SOLVER_FIELDS},
-                    ("step", "iterations", "reason", "n_rows", "nnz"))
+                    SOLVER_INT_FIELDS)
 
     def append_probes(self, time, values):
         self._queue("probes", {"time": time, **values})

@@ -4,8 +4,9 @@ one reused KSP, per-solve statistics and a clear error when a solve fails.
 Defaults (set on the objects before ``setFromOptions``, so the command line overrides them):
 GMRES + ILU(0), rtol 1e-6, atol 1e-15, max_it 10000. On more than one rank ``-pc_type ilu``
 (sequential only in PETSc) becomes block Jacobi with ILU(0) blocks, and this is said once.
-A solve that the KSP reports as diverged is retried once with a direct LU (a warning on stderr,
-``direct_fallbacks`` in the summary); only if that fails too is PressureSolveError raised.
+A solve that the KSP reports as diverged is retried once with a direct LU (a warning on stderr;
+the solve keeps the KSP's negative reason, is marked ``direct_fallback`` and counts as a Krylov
+failure in the summary); only if that fails too is PressureSolveError raised.
 ``-isph_no_direct_fallback`` switches the retry off (the first failure is then fatal).
 Two switches for solver studies (bench/solver_options.py): ``-isph_cold_start`` starts every
 solve from zero instead of the previous step's pressure, and ``-isph_reuse_pc N`` rebuilds the
@@ -38,6 +39,14 @@ class SolveStats:
     solve_time_s: float
     n_rows: int
     nnz: int
+    # 1 where the Krylov solve failed and the direct LU fallback solved the system instead;
+    # ``reason`` stays the Krylov solver's own (negative) reason then: a rescued solve is not a
+    # converged one
+    direct_fallback: int = 0
+
+    @property
+    def krylov_converged(self):
+        return self.reason > 0
 
     def as_dict(self):
         return asdict(self)
@@ -160,7 +169,7 @@ class PressureSolver:
             sol, ok = self._direct_solve(A, b, x, r)
             if ok:
                 self.fallbacks += 1
-                stats.reason = 1
+                stats.direct_fallback = 1
                 stats.reason_name = f"DIRECT_LU_AFTER_{first}"
                 stats.true_residual_norm = float(r.norm())
                 stats.solve_time_s = time.perf_counter() - t1

@@ -16,6 +16,7 @@ from .parallel import Decomposition
 from .petsc_setup import unused_options, user_options
 from .pressure_system import Numerics
 from .pressure import PressureSolveError, SolveStats
+from .provenance import provenance
 from .stepper import StageTimer, Stepper
 
 
@@ -42,6 +43,70 @@ def numerics_from(params):
 SCENE_OVERRIDES = ("shifting", "gradient", "free_slip", "clamp_negative_pressure", "free_surface",
                    "snapshot_every", "nu", "gamma")
 DT_COLLAPSE = 1e-4    # an adaptive dt below this fraction of 0.25 sqrt(dx/g) means a runaway
+
+
+# What the scheme corrects or works around, counted per time step in /steps (every key in every
+# row, 0 where the stage does not run) and over the whole run in the summary's "corrections"
+# (totals, per-step maxima and the number of steps with any). The README's "Run counters"
+# section documents them; the summary's "corrections.initial_solve" holds the t = 0 solve's.
+CORRECTION_COUNTERS = {
+    "pinned_blocks": "connected blocks of the pressure system with no Dirichlet row (sealed "
+                     "water, a lone droplet), made regular by pinning one particle to p = 0",
+    "inner_to_interp": "inner fluid rows whose Rankine row lost its diagonal dominance, "
+                       "replaced by a Shepard interpolation of the neighbours",
+    "neumann_to_interp": "wall Neumann rows with a singular moment matrix, replaced by "
+                         "interpolation rows",
+    "mls_linear": "MLS evaluations (circle points and centres) done at linear order instead of "
+                  "the chosen one (near the surface with --surface-mls linear, or a fallback)",
+    "mls_shepard": "MLS evaluations at Shepard order (too few neighbours for linear, and every "
+                   "interpolation row)",
+    "mls_kernel": "MLS evaluations at plain kernel weights (a degenerate neighbourhood)",
+    "mls_no_nodes": "MLS evaluations with no neighbour in the support",
+    "uncorrected_gradients": "pressure gradients whose correction matrix was near singular, "
+                             "taken uncorrected",
+    "wall_guard_moves": "fluid particles pushed back to dx/2 off a wall line",
+    "shift_capped": "shifting displacements capped at 0.2 dx",
+    "shift_velocity_limited": "particles whose shifted velocity the Barth-Jespersen limit "
+                              "clipped to the neighbours' range",
+    "lost_particles": "fluid particles that left the domain and were removed",
+    "krylov_failures": "pressure solves whose Krylov method did not converge",
+    "direct_fallbacks": "pressure solves rescued by the direct LU after a Krylov failure",
+    "retries": "times the step was taken again with half the time step (--retry-half-dt)",
+}
+# the pressure system's counters: name -> key of PressureSystem.mls_counts (None: .pinned)
+SYSTEM_COUNTERS = {"pinned_blocks": None, "inner_to_interp": "inner_to_interp",
+                   "neumann_to_interp": "neumann_to_interp", "mls_linear": "linear",
+                   "mls_shepard": "shepard", "mls_kernel": "kernel", "mls_no_nodes": "no_nodes",
+                   "mls_quadratic": "quadratic"}
+MAX_LISTED_STEPS = 100       # steps listed by name in the summary (the counts cover them all)
+
+
+def system_counters(system, decomp):
+    """The pressure system's counters over all ranks (one reduction): pinned blocks (already
+    global) and the MLS and row-kind counts (each rank's own rows)."""
+    names = [k for k in SYSTEM_COUNTERS if SYSTEM_COUNTERS[k] is not None]
+    local = np.array([system.mls_counts[SYSTEM_COUNTERS[k]] for k in names], np.int64)
+    tot = decomp.allsum(local) if decomp.size > 1 else local
+    out = {"pinned_blocks": int(system.pinned)}
+    out.update({k: int(v) for k, v in zip(names, tot)})
+    return out
+
+
+def correction_summary(step_rows, initial):
+    """The run's "corrections": for every counter its total over the steps, its largest
+    per-step value and the number of steps with any; the t = 0 solve's counters apart."""
+    keys = list(CORRECTION_COUNTERS) + ["mls_quadratic"]
+    cols = {k: np.array([r.get(k, 0) for r in step_rows], np.int64) for k in keys}
+    return {"total": {k: int(c.sum()) for k, c in cols.items()},
+            "max_per_step": {k: int(c.max()) if c.size else 0 for k, c in cols.items()},
+            "steps_with": {k: int(np.count_nonzero(c)) for k, c in cols.items()},
+            "initial_solve": dict(initial)}
+
+
+def listed_steps(steps):
+    """The steps as a list for the summary: all of them up to MAX_LISTED_STEPS, else the first
+    MAX_LISTED_STEPS (the count beside it covers all)."""
+    return [int(s) for s in steps[:MAX_LISTED_STEPS]]
 
 
 class SimulationError(RuntimeError):
@@ -228,10 +293,11 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     if checkpoint_interval is None:
         checkpoint_interval = scene.t_end / 10.0
     chk_path = ckpt.checkpoint_path(output)
-    meta = {"case": case.NAME, "version": __version__, "parameters": params,
+    petsc_opts = " ".join(f"-{k} {v}".strip() for k, v in user_options().items())
+    prov = provenance(ranks=comm.getSize(), petsc_options=petsc_opts)
+    meta = {"case": case.NAME, "version": __version__, "provenance": prov, "parameters": params,
             "numerics": dataclasses.asdict(scene.numerics),
-            "petsc_options": " ".join(f"-{k} {v}".strip() for k, v in user_options().items()),
-            "ranks": comm.getSize(), **counts, "dx": scene.dx, "rho0": scene.rho0,
+            "petsc_options": petsc_opts, "ranks": comm.getSize(), **counts, "dx": scene.dx, "rho0": scene.rho0,
             "gravity": list(scene.gravity), "ksp_type": solver.ksp_type, "pc_type": solver.pc_type,
             "time_scale": scene.time_scale, "t_end": scene.t_end, "stages": stepper.stages,
             "free_surface_detector": scene.free_surface, "info": scene.info}
@@ -249,6 +315,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     lost = 0
     last_lost_warning = 0
     retried = []          # steps taken again with half the time step (--retry-half-dt)
+    initial_counters = {}  # the t = 0 solve's pressure-system counters
 
     def check_options():
         # every PETSc option given must have been read by the first pressure solve (PC set-up
@@ -286,6 +353,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         if restart is None:
             stats = stepper.initial_solve()
             t = time.perf_counter()
+            initial_counters.update(system_counters(stepper.last_system, decomp))
             record(0, 0.0, stats)
             writer.write_snapshot(0, 0.0, scene.particles,
                                   extra={"row_type": stepper.last_system.row_type})
@@ -302,6 +370,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             tnow, step = float(saved["time"]), int(saved["step"])
             next_snap = float(saved["next_snapshot"]) if snap_dt > 0 else np.inf
             lost, last_lost_warning = int(saved["lost"]), int(saved["last_lost_warning"])
+            initial_counters.update(json.loads(saved.get("initial_counters", "{}")))
             stats_all[:], solve_rows[:], step_rows[:] = ckpt.replay(hist, writer, history,
                                                                     SolveStats)
             progress(f"restarted from {restart} at step {step}, t = {tnow:.6g} s", force=True)
@@ -316,6 +385,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                         "ranks": comm.getSize(), "parameters": params,
                         "petsc_options": meta["petsc_options"], "next_snapshot": next_snap,
                         "lost": lost, "last_lost_warning": last_lost_warning, "laws": laws,
+                        "initial_counters": initial_counters,
                         "checkpoint_interval": checkpoint_interval},
                        ckpt.columns(solve_rows, history, step_rows))
             timer.add("checkpoint", time.perf_counter() - t)
@@ -358,6 +428,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                     f"{umax_now:.3g} m/s (a runaway particle). Try the fixed step (--dt or the "
                     "case's fixed-step option) or a larger --courant.")
             t = time.perf_counter()
+            n_out = 0
             if scene.domain is not None:
                 n_out = stepper.drop_fluid_outside(scene.domain)
                 if n_out:
@@ -372,10 +443,14 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                     fl = stepper.fluid
             umax = fluid_speed_max(ps, fl, decomp)
             n_fs = int(np.count_nonzero(ps.free_surface[: ps.n_owned] & fl[: ps.n_owned]))
+            # every counter in every row (0 where its stage did not run), this step's own
             row = {"step": step, "time": tnow, "dt": dt, "u_max": umax,
                    "n_free_surface": int(decomp.allsum(n_fs)),
-                   "pinned_blocks": int(stepper.last_system.pinned), "lost_particles": lost,
-                   **stepper.step_info}
+                   **{k: 0 for k in CORRECTION_COUNTERS},
+                   **system_counters(stepper.last_system, decomp), **stepper.step_info,
+                   "lost_particles": n_out, "lost_particles_so_far": lost,
+                   "krylov_failures": int(not stats.krylov_converged),
+                   "direct_fallbacks": int(stats.direct_fallback), "retries": halvings}
             step_rows.append(row)
             record(step, tnow, stats)
             writer.append_step(row)
@@ -407,8 +482,17 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     metrics = scene.metrics(whole, hist) if scene.metrics and root else {}
     metrics = decomp.bcast(metrics)
     its = [s.iterations for s in stats_all]
+    # over every pressure solve of the run (t = 0 and the steps before a restart included); a
+    # solve the direct LU rescued is a Krylov failure: all_converged means every Krylov solve
+    failed = [r["step"] for r, s in zip(solve_rows, stats_all) if not s.krylov_converged]
+    rescued = [r["step"] for r, s in zip(solve_rows, stats_all) if s.direct_fallback]
+    mls_total = {v: 0 for v in SYSTEM_COUNTERS.values() if v is not None}
+    for r in [initial_counters] + step_rows:
+        for k, v in SYSTEM_COUNTERS.items():
+            if v is not None:
+                mls_total[v] += int(r.get(k, 0))
     summary = {
-        "case": case.NAME, "version": __version__, "parameters": params,
+        "case": case.NAME, "version": __version__, "provenance": prov, "parameters": params,
         "numerics": dataclasses.asdict(scene.numerics),
         "n_fluid": int(decomp.allsum(ps.n_fluid)), "n_wall": int(decomp.allsum(ps.n_wall)),
         "n_dummy": int(decomp.allsum(ps.n_dummy)),
@@ -416,15 +500,18 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         "wall_time_s": None, "stage_times_s": None, "stages": stepper.stages,
         "solver": {"ksp_type": solver.ksp_type, "pc_type": solver.pc_type, **solver.tolerances(),
                    "iterations_mean": float(np.mean(its)), "iterations_max": int(np.max(its)),
-                   "all_converged": all(s.reason > 0 for s in stats_all),
+                   "solves": len(stats_all), "all_converged": not failed,
+                   "krylov_failures": len(failed), "krylov_failure_steps": listed_steps(failed),
+                   "direct_fallbacks": len(rescued),
+                   "direct_fallback_steps": listed_steps(rescued),
                    "reasons": sorted({s.reason_name for s in stats_all}),
                    "true_residual_max": max(s.true_residual_norm for s in stats_all),
                    "nnz_per_row": stats_all[-1].nnz / stats_all[-1].n_rows,
-                   "direct_fallbacks": solver.fallbacks,
                    "petsc_options": meta["petsc_options"]},
-        "mls_evaluations": {k: int(decomp.allsum(v))
-                            for k, v in stepper.last_system.mls_counts.items()},
-        "pinned_blocks": stepper.last_system.pinned,
+        # the whole run's: every solve's evaluations and row replacements, t = 0 included
+        "mls_evaluations": mls_total,
+        "corrections": correction_summary(step_rows, initial_counters),
+        "info": scene.info,
         "metrics": metrics,
         "output": os.path.abspath(output),
     }

@@ -461,7 +461,7 @@ class Stepper:
             rows = fl
         if rows.any():
             corrected_gradient(ps.x, ps.vol, pg, rows, self.nbr[0], self.nbr[1], self.h,
-                               self.kernel, grad, nbad)
+                               self.kernel, grad, nbad, ps.n_owned)
         ps.u[fl] = ustar[fl] - (dt / s.rho0) * grad[fl]
         ps.x[fl] = x_n[fl] + 0.5 * dt * (u_n[fl] + ps.u[fl])
         for m, _ in self.wall_groups:
@@ -471,7 +471,8 @@ class Stepper:
         info = {"uncorrected_gradients": int(nbad[0])}
         if self.has_walls:
             info["wall_guard_moves"] = int(wall_guard(ps.x, ps.u, ps.kind, ps.normal, wall_vel,
-                                                      self.nbr[0], self.nbr[1], 0.5 * s.dx))
+                                                      self.nbr[0], self.nbr[1], 0.5 * s.dx,
+                                                      ps.n_owned))
             self._check("wall_guard", ps.u, ps.x)
             t = self._timed("wall_guard", t)
         self.halo(ps.x, ps.u)       # shifting and the probes read the neighbours' new state
@@ -481,11 +482,12 @@ class Stepper:
             speed = np.sqrt((ps.u ** 2).sum(axis=1))
             info["shift_capped"] = int(shifting_displacement(
                 ps.x, ps.vol, ps.kind, speed, ps.free_surface, self.nbr[0], self.nbr[1], self.h,
-                self.kernel, s.shifting, dt, s.dx, 0.2 * s.dx, shift))
+                self.kernel, s.shifting, dt, s.dx, 0.2 * s.dx, shift, ps.n_owned))
             # carry the velocity with the shift: u += (dr . grad) u
             du = np.zeros((len(ps), 2))
-            velocity_change_of_shift(ps.x, ps.vol, ps.u, shift, fl, ps.kind, self.nbr[0],
-                                     self.nbr[1], self.h, self.kernel, MIN_CORRECTION_DET, du)
+            info["shift_velocity_limited"] = int(velocity_change_of_shift(
+                ps.x, ps.vol, ps.u, shift, fl, ps.kind, self.nbr[0], self.nbr[1], self.h,
+                self.kernel, MIN_CORRECTION_DET, du, ps.n_owned))
             ps.u[fl] += du[fl]
             ps.x[fl] += shift[fl]
             self._check("shift", ps.u, ps.x)
@@ -500,8 +502,9 @@ class Stepper:
         ss = dec.allsum(float(np.sum(f * f)))
         info["density_error_rms"] = float(np.sqrt(ss / n_in)) if n_in else 0.0
         info["density_error_max"] = float(dec.allmax(float(np.abs(f).max()) if f.size else 0.0))
-        if dec.size > 1:      # counts of this step's corrections, over the ranks (ghosts included)
-            for k in ("uncorrected_gradients", "wall_guard_moves", "shift_capped"):
+        if dec.size > 1:      # counts of this step's corrections, over the ranks (owned only)
+            for k in ("uncorrected_gradients", "wall_guard_moves", "shift_capped",
+                      "shift_velocity_limited"):
                 if k in info:
                     info[k] = int(dec.allsum(info[k]))
         # a particle this step's correction or shift threw outside the widened domain: the

@@ -1,4 +1,5 @@
 import os
+import re
 import subprocess
 import sys
 
@@ -22,3 +23,19 @@ def petsc_solver():
     init_petsc(["-ksp_rtol", "1e-12"])
     from isph_petsc.pressure import PressureSolver
     return PressureSolver()
+
+
+def check_provenance(prov, command_word):
+    """A provenance record (isph_petsc.provenance) that names this checkout's commit, the
+    library versions, the command (containing ``command_word``), ranks x threads, the CPU and
+    the date."""
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True).stdout.strip()
+    assert re.fullmatch(r"[0-9a-f]{40}", prov["commit"]) and prov["commit"] == head
+    assert isinstance(prov["dirty"], bool)
+    for lib in ("isph_petsc", "numpy", "numba", "petsc", "petsc4py", "mpi4py", "h5py"):
+        assert re.match(r"\d+\.\d+", prov["versions"][lib]), (lib, prov["versions"])
+    assert command_word in prov["command_line"]
+    assert prov["ranks"] >= 1 and prov["threads_per_rank"] >= 1
+    assert prov["ranks_x_threads"] == f"{prov['ranks']}x{prov['threads_per_rank']}"
+    assert prov["cpu_model"] and prov["date"].startswith("20")

@@ -55,11 +55,13 @@ def solve_correction(b00, b01, b11, sx, sy, min_det):
 
 
 @njit(cache=True)
-def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_uncorrected):
+def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_uncorrected,
+                       n_count):
     """Kernel-gradient-corrected gradient (Bonet & Lok 1999; Khayyer et al. 2008),
     grad f_i = B_i^{-1} sum_j V_j (f_j - f_i) grad_i W_ij with B_i = sum_j V_j (x_j - x_i) (x)
     grad_i W_ij, exact for linear f also in truncated supports. Where det(B_i) is below
-    MIN_CORRECTION_DET the uncorrected sum is used; their number goes to n_uncorrected[0]."""
+    MIN_CORRECTION_DET the uncorrected sum is used; their number among the rows i < n_count
+    (a rank's owned particles) goes to n_uncorrected[0]."""
     bad = 0
     for i in range(x.shape[0]):
         if not rows[i]:
@@ -83,7 +85,7 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
         gx, gy, ok = solve_correction(b00, b01, b11, gx, gy, MIN_CORRECTION_DET)
         out[i, 0] = gx
         out[i, 1] = gy
-        if not ok:
+        if not ok and i < n_count:
             bad += 1
     n_uncorrected[0] = bad
 

@@ -9,12 +9,13 @@ from .sph import kernel_dwdr, kernel_value
 
 @njit(cache=True)
 def shifting_displacement(x, vol, kind, speed, free_surface, nbr_ptr, nbr_idx, h, kernel, A, dt,
-                          dx, max_shift, out):
+                          dx, max_shift, out, n_count):
     """out_i = -D_i grad C_i with D_i = A h |u_i| dt and grad C_i = sum_j V_j
     [1 + 0.2 (W_ij / W(dx))^4] grad_i W_ij over all neighbours within 2h, for fluid particles.
     At and next to the free surface (the particle or a neighbour within 2h flagged) the
     component along the surface normal n ~ -sum V grad W is removed, so the surface does not
-    diffuse outwards. |out_i| is capped at max_shift. Returns the number of capped shifts."""
+    diffuse outwards. |out_i| is capped at max_shift. Returns the number of capped shifts among
+    the particles i < n_count (a rank's owned ones: its ghosts are their owners' to count)."""
     w_dx = kernel_value(kernel, dx, h)
     capped = 0
     for i in range(x.shape[0]):
@@ -57,18 +58,20 @@ def shifting_displacement(x, vol, kind, speed, free_surface, nbr_ptr, nbr_idx, h
         if m > max_shift:
             sx *= max_shift / m
             sy *= max_shift / m
-            capped += 1
+            if i < n_count:
+                capped += 1
         out[i, 0] = sx
         out[i, 1] = sy
     return capped
 
 
 @njit(cache=True)
-def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap):
+def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap, n_count):
     """Keeps fluid particles at least min_gap from the wall line of their nearest wall particle
     (along that particle's normal, which points into the wall) and removes a velocity component
     into the wall. A safeguard against penetration at large time steps; returns how many
-    particles it moved (reported per step, zero in a well-resolved run)."""
+    particles i < n_count (the owned ones) it moved (reported per step, zero in a
+    well-resolved run)."""
     moved = 0
     for i in range(x.shape[0]):
         if kind[i] != 0:
@@ -95,13 +98,14 @@ def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap):
             if un > 0.0:
                 u[i, 0] -= un * nx
                 u[i, 1] -= un * ny
-            moved += 1
+            if i < n_count:
+                moved += 1
     return moved
 
 
 @njit(cache=True)
 def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, kernel, min_det,
-                             out):
+                             out, n_count):
     """out_i = (dr_i . grad) u_i with the kernel-gradient-corrected gradient of both velocity
     components from one pass (one correction matrix per particle); the Taylor update that
     carries the velocity field with a shifted particle. Fluid neighbours only: a wall's
@@ -112,7 +116,10 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
     and its fluid neighbours within the support (Barth & Jespersen 1989): an interpolated value
     lies within the data it interpolates. Without the limit, gradients from thin or splashing
     supports overshoot and the update creates kinetic energy; in dam break b at 20x40 with the
-    seed's dt it added 2.7 kJ/m, twice the energy the collapse can release (bench/stress.py)."""
+    seed's dt it added 2.7 kJ/m, twice the energy the collapse can release (bench/stress.py).
+    Returns how many particles i < n_count (the owned ones) the limit clipped (a component of
+    u_i + out_i moved back into the neighbours' range)."""
+    limited = 0
     for i in range(x.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
@@ -153,5 +160,12 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
         gvx, gvy, _ = solve_correction(b00, b01, b11, s10, s11, min_det)
         du = shift[i, 0] * gux + shift[i, 1] * guy
         dv = shift[i, 0] * gvx + shift[i, 1] * gvy
-        out[i, 0] = min(max(u[i, 0] + du, ulo), uhi) - u[i, 0]
-        out[i, 1] = min(max(u[i, 1] + dv, vlo), vhi) - u[i, 1]
+        ua = u[i, 0] + du
+        va = u[i, 1] + dv
+        uc = min(max(ua, ulo), uhi)
+        vc = min(max(va, vlo), vhi)
+        if (uc != ua or vc != va) and i < n_count:
+            limited += 1
+        out[i, 0] = uc - u[i, 0]
+        out[i, 1] = vc - u[i, 1]
+    return limited

@@ -42,7 +42,7 @@ def test_swaying_tank(tmp_path, petsc_solver):
             walls = k == 1
             assert abs(x[walls, 0].min() - X) < 1e-12
         assert np.all(f["probes/time"][...] >= 0)
-        assert f["steps/lost_particles"][-1] == 0
+        assert f["steps/lost_particles"][...].sum() == 0
         u = f["particles/velocity"][...][f["particles/kind"][...] == FLUID]
     # the fluid's mean velocity follows the tank's, up to the sloshing response: the forced part
     # of the first mode, r/(1 - r) = 0.18 of U with r = (T1/T)^2 = 0.155, plus the free sloshing

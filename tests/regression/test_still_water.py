@@ -84,7 +84,10 @@ def test_sealed_full_tank_is_hydrostatic_up_to_a_constant(tmp_path):
     # the linear field: as for the open tank, the error (mean offset removed) is solver-level
     s, out = run_still_water(tmp_path, "--ny", "20", "--closed", "true", "-ksp_rtol", "1e-10")
     assert s["solver"]["all_converged"] and s["solver"]["direct_fallbacks"] == 0
-    assert s["pinned_blocks"] == 1
+    # one pin at t = 0 and one in each step: the run's count covers every solve
+    cor = s["corrections"]
+    assert cor["initial_solve"]["pinned_blocks"] == 1
+    assert cor["total"]["pinned_blocks"] == cor["steps_with"]["pinned_blocks"] == s["steps"] - 1
     assert s["metrics"]["p_error_max_rel"] < 1e-5
     with h5py.File(out) as f:
         g = f["particles"]

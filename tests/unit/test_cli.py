@@ -172,8 +172,15 @@ def test_failed_krylov_solve_falls_back_to_direct_lu_and_says_so(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "DIVERGED_MAX_IT after 2 iterations; solved with a direct LU" in p.stderr
     s = json.loads((tmp_path / "f.summary.json").read_text())
-    assert s["solver"]["direct_fallbacks"] == 1
+    sol = s["solver"]
+    # the rescue is reported, and a rescued solve is not a converged one
+    assert sol["direct_fallbacks"] == 1 and sol["direct_fallback_steps"] == [0]
+    assert sol["krylov_failures"] == 1 and sol["krylov_failure_steps"] == [0]
+    assert sol["all_converged"] is False
     assert s["metrics"]["p_error_max_rel"] < 1e-9       # the LU answer is exact hydrostatics
+    with h5py.File(out) as f:
+        assert f["solver/direct_fallback"][...].tolist() == [1]
+        assert f["solver/reason"][0] < 0                # PETSc's own reason, DIVERGED_MAX_IT
 
 
 def test_unused_petsc_option_stops_a_restarted_run_too(tmp_path):

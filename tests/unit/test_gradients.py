@@ -29,7 +29,7 @@ def test_corrected_gradient_is_exact_for_linear_fields_also_at_a_surface():
     out = np.zeros((len(x), 2))
     bad = np.zeros(1, np.int64)
     rows = np.ones(len(x), bool)
-    corrected_gradient(x, vol, f, rows, nbr[0], nbr[1], H, 0, out, bad)
+    corrected_gradient(x, vol, f, rows, nbr[0], nbr[1], H, 0, out, bad, len(x))
     top = inner & (x[:, 1] > 0.5)                       # within 2h of the surface
     assert top.sum() >= 5 and bad[0] == 0
     np.testing.assert_allclose(out[inner], np.tile([3.0, -2.0], (inner.sum(), 1)), atol=1e-10)
@@ -61,7 +61,7 @@ def test_density_viscosity_and_shift_transport_on_simple_fields():
     shift = np.tile([0.01, 0.02], (len(x), 1))
     du = np.zeros((len(x), 2))
     velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
-                             nbr[0], nbr[1], H, 0, 0.05, du)
+                             nbr[0], nbr[1], H, 0, 0.05, du, len(x))
     np.testing.assert_allclose(du[inner], np.tile([0.02, 0.02], (inner.sum(), 1)), atol=1e-12)
 
 
@@ -77,8 +77,9 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
     u = u + np.random.default_rng(5).normal(0.0, 0.2, u.shape)
     shift = np.tile([0.0, 0.05], (len(x), 1))             # half a spacing, across the jump
     du = np.zeros((len(x), 2))
-    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
-                             nbr[0], nbr[1], H, 0, 0.05, du)
+    n_limited = velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool),
+                                         np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
+                                         du, len(x))
     new = u + du
     for i in range(len(x)):
         js = np.concatenate([[i], nbr[1][nbr[0][i]:nbr[0][i + 1]]])
@@ -87,3 +88,10 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
         assert np.all(new[i] <= u[js].max(axis=0) + 1e-12)
     # and it does change the velocity where the field allows it (not a switched-off update)
     assert np.abs(du[inner]).max() > 0.1
+    # the count of clipped particles: some, not all, and only those below n_count
+    assert 0 < n_limited < len(x)
+    du2 = np.zeros((len(x), 2))
+    assert velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool),
+                                    np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
+                                    du2, 0) == 0
+    assert np.array_equal(du, du2)          # the count does not change the update
