@@ -95,6 +95,21 @@ def stamp(fig, prov=None):
              ha="right", va="bottom", fontsize=6, color="0.5")
 
 
+def stamp_png(path, prov):
+    """The footer of ``stamp`` added to a PNG made elsewhere (e.g. by ``isph-petsc plot``),
+    pixel for pixel otherwise."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    img = plt.imread(path)
+    h, w = img.shape[:2]
+    fig = plt.figure(figsize=(w / 100.0, h / 100.0), dpi=100)
+    fig.figimage(img, 0, 0)
+    stamp(fig, prov)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def write_results(out, stem, data, md):
     prov = bench_provenance()
     write_json(os.path.join(out, stem + ".json"), data, prov)

@@ -1,0 +1,524 @@
+#!/usr/bin/env python3
+"""The validation report: every case and preset against its reference (experiment, theory or
+analytic solution), run as a user runs them, with criteria stated before the runs.
+
+    python bench/validate.py --level quick    # every case, coarse: at most 10 min on 2 cores
+    python bench/validate.py --level seed     # the seed paper's resolutions (about 1.5 h)
+    python bench/validate.py --level full     # seed + the convergence series (several hours)
+    python bench/validate.py --render         # docs/validation.md again from the results files
+
+A level writes bench/results/validation_LEVEL.json (each run's command, the extract of its
+summary, its checks and figures, and the provenance of the whole: commit, versions, CPU, date)
+and its figures under docs/validation/LEVEL/ (stamped with the commit), then renders
+docs/validation.md from every validation_*.json present, so running one level keeps the others'
+sections. Runs go two at a time (--jobs), longest first, one rank each; the HDF5 outputs go to a
+temporary folder (--keep DIR keeps them).
+
+Criteria (../shared/data/README.md, "How to compare", and the literature; the same for every
+resolution, nothing tuned per record):
+  still water       max |p - rho g (h - y)| <= 1 % of rho g h (the stress suite's bound)
+  manufactured      second-order convergence: fitted order >= 1.8 (isph_r_method.md 7)
+  surge front       Z(T - 0.15) within 5 % of every data point with T < 3 (Martin & Moyce 1952
+                    a = 2.25 and 1.125 in; Koshizuka & Oka 1996), one stated shift of 0.15 in T
+  wall pressure     impact arrival within 0.1 t sqrt(g/h) and the plateau (t sqrt(g/h) 3.5-5.5)
+                    within 10 % of Buchner (2002)
+  seed sloshing     every interval between wall impacts within 10 % of the forcing period
+  Faltinsen         gauge rms within 10 % of the record's, phase lag within 0.1 T
+  solitary wave     incident crest at the flat-bed gauges within 6 % of the amplitude a
+  Grilli shoaling   gauge peaks within 6 % of the record, phase aligned at the first gauge
+Every run also reports its health: Krylov failures, LU fallbacks, lost particles and the
+scheme's corrections (README, "Run counters").
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results_io import (ROOT, bench_provenance, run_isph, stamp, stamp_png,  # noqa: E402
+                        write_json)
+
+sys.path.insert(0, ROOT)
+from isph_petsc import refdata  # noqa: E402
+
+RESULTS = os.path.join(ROOT, "bench", "results")
+DOCS = os.path.join(ROOT, "docs")
+REPORT = os.path.join(DOCS, "validation.md")
+LEVELS = ("quick", "seed", "full")
+
+FRONT_SHIFT = 0.15        # the one stated time shift of the front comparisons (data README)
+FRONT_TOL, FRONT_T_MAX = 0.05, 3.0
+IMPACT_TOL, PLATEAU_TOL = 0.1, 0.10
+SLOSH_TOL, FALTINSEN_TOL, SOLITARY_TOL = 0.10, 0.10, 0.06
+STILL_TOL, ORDER_MIN = 0.01, 1.8
+L_A = 0.05715             # Martin & Moyce's a = 2.25 in (preset a)
+MM_1125 = "martin_moyce_1952_front_a1.125in.csv"
+KO = "koshizuka_oka_1996_front_exp.csv"
+
+
+def run(name, case, args, minutes, kind, ref):
+    """One validation run: ``case`` with ``args``, about ``minutes`` on one core here (the
+    order they start in), checked as ``kind`` against ``ref`` (its name in the report)."""
+    return {"name": name, "case": case, "args": list(args), "minutes": minutes, "kind": kind,
+            "reference": ref}
+
+
+def manufactured(ns, jitter):
+    return {"name": f"manufactured_jitter{jitter:g}", "case": "manufactured", "ns": list(ns),
+            "jitter": jitter, "minutes": 0.1 * len(ns), "kind": "manufactured",
+            "reference": "p = sin(pi x) sin(pi y), analytic"}
+
+
+def dam_a(n, a=L_A, tag=""):
+    ref = "Martin & Moyce (1952), a = 2.25 in" if a == L_A else "Martin & Moyce (1952), a = 1.125 in"
+    return run(f"dam_break_a{tag}_{n}x{2 * n}", "dam_break",
+               ["--preset", "a", "--l", f"{a:g}", "--h", f"{2 * a:g}", "--dx", f"{a / n:.10g}"],
+               0.002 * n ** 2 / 4, "front_mm" if a == L_A else "front_mm1125", ref)
+
+
+def dam_ko(dx):
+    # Koshizuka & Oka's column L x 2L in a 4L x 4L tank (PySPH's dam_break_2d, L = 1 m)
+    return run(f"dam_break_ko_dx{dx:g}", "dam_break",
+               ["--l", "1", "--h", "2", "--w", "4", "--tank-height", "4", "--dx", f"{dx:g}",
+                "--t-end", "1"], 0.4 * (0.03 / dx) ** 3, "front_ko",
+               "Koshizuka & Oka (1996)")
+
+
+def dam_b(n):
+    return run(f"dam_break_b_{n}x{2 * n}", "dam_break", ["--preset", "b", "--dx", f"{0.6 / n:.10g}"],
+               0.6 * (n / 40) ** 3, "wall_pressure", "Buchner (2002) / Zhou et al. (1999)")
+
+
+def still(ny):
+    return run(f"still_water_ny{ny}", "still_water", ["--ny", str(ny)], 0.05, "hydrostatic",
+               "p = rho g (h - y), analytic")
+
+
+def slosh(ny, minutes):
+    return run(f"sloshing_seed_ny{ny}", "sloshing", ["--ny", str(ny)], minutes, "sloshing_period",
+               "forcing period T0 = 1.5 s")
+
+
+def faltinsen(ny, minutes):
+    return run(f"sloshing_faltinsen_ny{ny}", "sloshing", ["--preset", "faltinsen", "--ny", str(ny)],
+               minutes, "faltinsen", "Faltinsen et al. (2000) record")
+
+
+def solitary(ny, minutes):
+    return run(f"solitary_wave_ny{ny}", "solitary_wave", ["--ny", str(ny)], minutes, "solitary",
+               "solitary amplitude a (Boussinesq)")
+
+
+def grilli(ny, minutes):
+    return run(f"solitary_grilli_ny{ny}", "solitary_wave", ["--preset", "grilli", "--ny", str(ny)],
+               minutes, "grilli", "Grilli et al. (1994) gauges")
+
+
+def plan(level):
+    """The runs of a level. quick: every case at a coarse resolution; seed: the resolutions of
+    the seed's figures (dam break 100 x 200 = 20,000 particles, Figs. 6-9; sloshing N = 8000,
+    ny 40, Figs. 12-14; solitary wave 36,760 particles, ny 37, Sec. 6.3) plus Faltinsen and
+    Grilli at their presets' resolutions; full: seed plus the convergence series."""
+    if level == "quick":
+        return [still(20), manufactured((20, 40, 80), 0.0), manufactured((20, 40, 80), 0.2),
+                dam_a(20), dam_a(20, L_A / 2, "_1.125in"), dam_ko(0.05), dam_b(20), dam_b(40),
+                slosh(10, 1.5), faltinsen(13, 1.0), solitary(10, 2.0), grilli(10, 2.0)]
+    seed = [still(30), still(40), still(50), manufactured((20, 40, 80, 160), 0.0),
+            manufactured((20, 40, 80, 160), 0.2), dam_a(100), dam_a(100, L_A / 2, "_1.125in"),
+            dam_ko(0.03), dam_b(100), slosh(40, 32), faltinsen(26, 3.5), solitary(37, 75),
+            grilli(20, 15)]
+    if level == "seed":
+        return seed
+    series = [dam_a(n) for n in (40, 60, 80)] + [dam_b(n) for n in (40, 60, 80)] + \
+        [dam_ko(0.05), dam_ko(0.02)] + [slosh(20, 6), slosh(30, 12), slosh(50, 100)] + \
+        [faltinsen(40, 12)] + [solitary(18, 9), solitary(25, 19), solitary(31, 40)]
+    return seed + series
+
+
+# ---------------------------------------------------------------------------------- running
+def run_manufactured(spec):
+    """The manufactured problem in a child process (the PETSc options stay its own)."""
+    code = (
+        "import json, sys\n"
+        "from isph_petsc.petsc_setup import init_petsc\n"
+        "init_petsc(['-ksp_rtol', '1e-12'])\n"
+        "from isph_petsc import manufactured\n"
+        "from isph_petsc.pressure import PressureSolver\n"
+        "from isph_petsc.pressure_system import Numerics\n"
+        "s = PressureSolver()\n"
+        f"e = [float(manufactured.solve(n, Numerics(), s, jitter={spec['jitter']!r})[0]) "
+        f"for n in {spec['ns']!r}]\n"
+        "print(json.dumps(e))\n")
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    rec = {"command": f"manufactured.solve(n, Numerics(), jitter={spec['jitter']:g}) for n in "
+                      f"{spec['ns']}", "returncode": p.returncode,
+           "wall_time_s": round(time.perf_counter() - t, 2)}
+    if p.returncode:
+        rec["error"] = p.stderr[-2000:]
+        return rec
+    errs = json.loads(p.stdout.strip().splitlines()[-1])
+    ns = np.array(spec["ns"], float)
+    rec["errors"] = dict(zip(map(str, spec["ns"]), errs))
+    rec["order"] = float(np.polyfit(np.log(1.0 / ns), np.log(errs), 1)[0])
+    return rec
+
+
+def extract(summary):
+    """What the report keeps of a run's summary."""
+    s = summary
+    keep = {k: s.get(k) for k in ("n_fluid", "n_wall", "ranks", "steps", "t_end", "dx",
+                                  "wall_time_s", "metrics", "info")}
+    keep["solver"] = {k: s["solver"].get(k) for k in ("ksp_type", "pc_type", "rtol",
+                                                       "iterations_mean", "iterations_max",
+                                                       "all_converged", "krylov_failures",
+                                                       "direct_fallbacks")}
+    keep["corrections"] = s.get("corrections", {}).get("total", {})
+    keep["time_stepping"] = {k: s.get("time_stepping", {}).get(k)
+                             for k in ("dt_min", "dt_max", "u_max", "lost_particles",
+                                       "density_error_rms_mean", "density_error_max")}
+    keep["commit"] = s.get("provenance", {}).get("commit")
+    keep["dirty"] = s.get("provenance", {}).get("dirty")
+    return keep
+
+
+def one(spec, work, figdir):
+    if spec["case"] == "manufactured":
+        rec = {**spec, **run_manufactured(spec)}
+    else:
+        t = time.perf_counter()
+        code, err, summary, out = run_isph([spec["case"], *spec["args"]], spec["name"], work)
+        rec = {**spec, "command": "isph-petsc run " + " ".join([spec["case"], *spec["args"]]),
+               "returncode": code, "wall_time_s": round(time.perf_counter() - t, 2)}
+        if code != 0:
+            rec["error"] = (err or "")[-2000:]
+        else:
+            rec["summary"] = extract(summary)
+            hist = probe_history(out)
+            rec["figures"] = figures(spec, rec, out, hist, figdir)
+            rec["_hist"] = hist
+    rec["checks"] = checks(rec)
+    rec.pop("_hist", None)
+    return rec
+
+
+def probe_history(h5):
+    import h5py
+    with h5py.File(h5, "r") as f:
+        return {k: f["probes"][k][...] for k in f["probes"]}
+
+
+# ---------------------------------------------------------------------------------- checks
+def check(quantity, criterion, measured, passed, note=""):
+    return {"quantity": quantity, "criterion": criterion, "measured": measured,
+            "passed": bool(passed) if passed is not None else None, "note": note}
+
+
+def front_errors(hist, l, g, data, shift=FRONT_SHIFT, t_max=FRONT_T_MAX):
+    """{T_data: Z_model(T - shift) / Z_data - 1} for the data points with T < t_max that the
+    run covers."""
+    T = hist["time"] * math.sqrt(2 * g / l)
+    Z = hist["front"] / l
+    Td, Zd = data[:, 0], data[:, 1]
+    sel = (Td < t_max) & (Td - shift <= T[-1]) & (Td - shift >= 0)
+    return {f"{a:g}": float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
+
+
+def checks(rec):
+    kind = rec["kind"]
+    if rec.get("returncode") not in (0,):
+        return [check("run completes", "exit 0", f"exit {rec.get('returncode')}", False)]
+    if kind == "manufactured":
+        return [check("convergence order of max |p - p_exact|", f">= {ORDER_MIN}",
+                      round(rec["order"], 3), rec["order"] >= ORDER_MIN)]
+    s = rec["summary"]
+    m, info = s["metrics"], s.get("info") or {}
+    g = 9.81
+    out = []
+    if kind == "hydrostatic":
+        out.append(check("max |p - rho g (h - y)| / (rho g h)", f"<= {STILL_TOL:g}",
+                         float(m["p_error_max_rel"]), m["p_error_max_rel"] <= STILL_TOL))
+    elif kind.startswith("front"):
+        name = {"front_mm": refdata.MARTIN_MOYCE, "front_mm1125": MM_1125, "front_ko": KO}[kind]
+        d = refdata.load(name)
+        if d is None:
+            return [check("reference data", "present", "missing", None)]
+        errs = front_errors(rec["_hist"], float(info["l"]), g, d[1])
+        worst = max(abs(v) for v in errs.values()) if errs else math.nan
+        out.append(check(f"surge front, max |Z/Z_data - 1| over T < {FRONT_T_MAX:g} "
+                         f"({len(errs)} points), shift {FRONT_SHIFT:g}", f"<= {FRONT_TOL:g}",
+                         worst, worst <= FRONT_TOL))
+        rec["front_errors"] = errs
+        for sh in (0.0, 0.1, 0.2):
+            e = front_errors(rec["_hist"], float(info["l"]), g, d[1], shift=sh)
+            rec.setdefault("front_error_max_by_shift", {})[f"{sh:g}"] = (
+                max(abs(v) for v in e.values()) if e else None)
+    elif kind == "wall_pressure":
+        dt_imp = m.get("impact_time_diff", math.nan)
+        out.append(check("impact arrival, t sqrt(g/h) model - record",
+                         f"within +-{IMPACT_TOL:g}", dt_imp, abs(dt_imp) <= IMPACT_TOL))
+        pl = m.get("plateau_diff_rel", math.nan)
+        out.append(check("plateau mean p/(rho g h), t sqrt(g/h) 3.5-5.5, relative to the record",
+                         f"within +-{PLATEAU_TOL:g}", pl, abs(pl) <= PLATEAU_TOL))
+    elif kind == "sloshing_period":
+        e = m.get("p1_impact_interval_max_rel_err", math.nan)
+        out.append(check(f"largest |impact interval / T0 - 1| ({len(m.get('p1_impact_intervals', []))}"
+                         " intervals)", f"<= {SLOSH_TOL:g}", e, e <= SLOSH_TOL))
+    elif kind == "faltinsen":
+        r, lag = m.get("eta_rms_ratio", math.nan), m.get("eta_phase_lag_T", math.nan)
+        out.append(check("gauge rms, model / record", f"within 1 +- {FALTINSEN_TOL:g}", r,
+                         abs(r - 1.0) <= FALTINSEN_TOL))
+        out.append(check("phase lag / T", f"within +-{FALTINSEN_TOL:g}", lag,
+                         abs(lag) <= FALTINSEN_TOL))
+        if "eta_rms_ratio_model_over_linear" in m:
+            out.append(check("gauge rms, model / linear potential theory", "(reported)",
+                             m["eta_rms_ratio_model_over_linear"], None))
+    elif kind == "solitary":
+        e = m.get("amplitude_error_max_rel", math.nan)
+        out.append(check("incident crest at the flat-bed gauges, max |eta_max/a - 1|",
+                         f"<= {SOLITARY_TOL:g}", e, e <= SOLITARY_TOL))
+    elif kind == "grilli":
+        e = m.get("grilli_peak_err_max_rel", math.nan)
+        out.append(check("gauge peaks, max |model/record - 1|", f"<= {SOLITARY_TOL:g}", e,
+                         e <= SOLITARY_TOL))
+    vc = m.get("volume_change_rel")
+    if vc is not None and vc != 0.0:
+        out.append(check("fluid volume change (particles lost)", "(reported)", vc, None))
+    return out
+
+
+# ---------------------------------------------------------------------------------- figures
+def figures(spec, rec, h5, hist, figdir):
+    """The run's figure(s) against its reference: the dam-break fronts and wall pressure drawn
+    here from the probe histories, the other cases by `isph-petsc plot`. Returns paths relative
+    to docs/."""
+    os.makedirs(figdir, exist_ok=True)
+    kind, name = spec["kind"], spec["name"]
+    if kind.startswith("front") or kind == "wall_pressure":
+        return [os.path.relpath(dam_break_figure(spec, rec, hist, figdir), DOCS)]
+    keep = {"hydrostatic": ("_profile.png",), "sloshing_period": ("_sloshing.png",),
+            "faltinsen": ("_sloshing.png",), "solitary": ("_gauges.png",),
+            "grilli": ("_gauges.png",)}[kind]
+    tmp = tempfile.mkdtemp(dir=figdir)
+    try:
+        p = subprocess.run([sys.executable, "-m", "isph_petsc", "plot", h5, "--out", tmp],
+                           cwd=ROOT, capture_output=True, text=True)
+        if p.returncode:
+            return []
+        got = []
+        for suffix in keep:
+            src = os.path.join(tmp, spec["name"] + suffix)
+            if os.path.exists(src):
+                dst = os.path.join(figdir, name + suffix)
+                shutil.move(src, dst)
+                stamp_png(dst, run_stamp(rec))
+                got.append(os.path.relpath(dst, DOCS))
+        return got
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run_stamp(rec):
+    """What a run's figure footer names: the commit of the run (from its summary) and today."""
+    return {"commit": rec["summary"].get("commit") or "unknown",
+            "dirty": rec["summary"].get("dirty"),
+            "date": time.strftime("%Y-%m-%d")}
+
+
+def dam_break_figure(spec, rec, hist, figdir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    info = rec["summary"].get("info") or {}
+    g = 9.81
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    if spec["kind"] == "wall_pressure":
+        h = float(info["h"])
+        ts = hist["time"] / math.sqrt(h / g)
+        ax.plot(ts, hist["p1"] / (1000.0 * g * h), "b-", lw=0.8, label=f"ISPH_R {spec['name']}")
+        d = refdata.load(refdata.BUCHNER)
+        if d is not None:
+            ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=2.5, mfc="none", label="Buchner (2002)")
+        ax.axvspan(3.5, 5.5, color="0.92", zorder=-1, label="plateau window")
+        ax.set_xlabel("t sqrt(g/h)")
+        ax.set_ylabel("p1 / (rho g h)")
+        ax.set_xlim(0, ts.max())
+    else:
+        l = float(info["l"])
+        T = hist["time"] * math.sqrt(2 * g / l)
+        ax.plot(T + FRONT_SHIFT, hist["front"] / l, "b-", lw=1.2,
+                label=f"ISPH_R, shifted by {FRONT_SHIFT:g} in T")
+        name = {"front_mm": refdata.MARTIN_MOYCE, "front_mm1125": MM_1125, "front_ko": KO}[spec["kind"]]
+        d = refdata.load(name)
+        if d is not None:
+            ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=4, mfc="none", label=spec["reference"])
+        ax.axvline(FRONT_T_MAX, color="0.7", lw=0.8, ls=":")
+        ax.set_xlabel("T = t sqrt(2g/l)")
+        ax.set_ylabel("Z = front / l")
+        ax.set_xlim(0, max(T.max() + FRONT_SHIFT, 3.5))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(spec["name"], fontsize=10)
+    fig.tight_layout()
+    stamp(fig, run_stamp(rec))
+    fn = os.path.join(figdir, spec["name"] + ".png")
+    fig.savefig(fn, dpi=110)
+    plt.close(fig)
+    return fn
+
+
+# ---------------------------------------------------------------------------------- report
+def fmt(v):
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "n/a"
+        return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
+    return str(v)
+
+
+def verdict(c):
+    return {True: "pass", False: "**FAIL**", None: "—"}[c["passed"]]
+
+
+def render():
+    """docs/validation.md from every bench/results/validation_*.json present."""
+    from isph_petsc.provenance import describe
+    L = ["# Validation report", "",
+         "Generated by `python bench/validate.py` from `bench/results/validation_LEVEL.json`; "
+         "nothing here is written by hand. Each level names the commit it was run at. "
+         "Regenerate one level with `python bench/validate.py --level quick|seed|full` (the "
+         "others are kept), or re-render this page from the results files with "
+         "`python bench/validate.py --render`.", "",
+         "The criteria are stated in `bench/validate.py` before any run, from "
+         "`../shared/data/README.md` (\"How to compare\") and the literature; they are the "
+         "same at every resolution. A failing check is reported as it is.", ""]
+    found = False
+    for level in LEVELS:
+        path = os.path.join(RESULTS, f"validation_{level}.json")
+        if not os.path.exists(path):
+            continue
+        found = True
+        with open(path) as f:
+            res = json.load(f)
+        runs = res["runs"]
+        n_pass = sum(c["passed"] is True for r in runs for c in r["checks"])
+        n_fail = sum(c["passed"] is False for r in runs for c in r["checks"])
+        L += [f"## Level `{level}`", "",
+              f"_{describe(res['provenance'])}; {len(runs)} runs, {res['wall_time_s'] / 60:.1f} "
+              f"min with {res['jobs']} at a time; checks: {n_pass} pass, {n_fail} fail._", "",
+              "| run | reference | quantity | criterion | measured | result |",
+              "|---|---|---|---|---|---|"]
+        for r in runs:
+            for c in r["checks"]:
+                L.append(f"| {r['name']} | {r['reference']} | {c['quantity']} | {c['criterion']} "
+                         f"| {fmt(c['measured'])} | {verdict(c)} |")
+        L += ["", "Run health (whole-run counts, README \"Run counters\"):", "",
+              "| run | fluid particles | steps | wall time [s] | Krylov failures | LU fallbacks "
+              "| lost | wall-guard moves | shift velocity limited | inner rows to interpolation |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in runs:
+            s = r.get("summary")
+            if not s:
+                extra = (f"{r.get('wall_time_s', 0):.0f}" if r.get("wall_time_s") else "")
+                L.append(f"| {r['name']} | — | — | {extra} | — | — | — | — | — | — |")
+                continue
+            c, sol = s["corrections"], s["solver"]
+            L.append(f"| {r['name']} | {s['n_fluid']} | {s['steps']} | {s['wall_time_s']:.0f} | "
+                     f"{sol['krylov_failures']} | {sol['direct_fallbacks']} | "
+                     f"{fmt(s['time_stepping'].get('lost_particles'))} | "
+                     f"{c.get('wall_guard_moves', 0)} | {c.get('shift_velocity_limited', 0)} | "
+                     f"{c.get('inner_to_interp', 0)} |")
+        L += ["", "Commands:", ""]
+        for r in runs:
+            L.append(f"- {r['name']}: `{r['command']}`")
+        figs = [(r["name"], fn) for r in runs for fn in r.get("figures", [])]
+        if figs:
+            L += ["", "Figures:", ""]
+            for name, fn in figs:
+                L.append(f"![{name}]({fn})")
+        L.append("")
+    if not found:
+        L += ["No results yet: run `python bench/validate.py --level quick`.", ""]
+    os.makedirs(DOCS, exist_ok=True)
+    with open(REPORT, "w") as f:
+        f.write("\n".join(L))
+    return REPORT
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--level", choices=LEVELS)
+    ap.add_argument("--render", action="store_true", help="only re-render docs/validation.md")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", nargs="*", help="run only these run names (the rest of the "
+                    "level's results are kept from its results file)")
+    ap.add_argument("--keep", help="keep the runs' HDF5 outputs in this folder")
+    ap.add_argument("--list", action="store_true", help="list the level's runs and stop")
+    a = ap.parse_args(argv)
+    if a.render:
+        print(render())
+        return 0
+    if not a.level:
+        ap.error("give --level quick|seed|full, or --render")
+    specs = plan(a.level)
+    if a.list:
+        for s in specs:
+            print(f"{s['name']:<36} ~{s['minutes']:.1f} min  {s['case']} {' '.join(s.get('args', []))}")
+        return 0
+    path = os.path.join(RESULTS, f"validation_{a.level}.json")
+    kept = []
+    if a.only:
+        unknown = set(a.only) - {s["name"] for s in specs}
+        if unknown:
+            ap.error(f"--only: no such run in level {a.level}: {', '.join(sorted(unknown))}")
+        if os.path.exists(path):
+            with open(path) as f:
+                kept = [r for r in json.load(f)["runs"] if r["name"] not in a.only]
+        specs = [s for s in specs if s["name"] in a.only]
+    figdir = os.path.join(DOCS, "validation", a.level)
+    if not a.only:
+        for old in glob.glob(os.path.join(figdir, "*.png")):
+            os.remove(old)
+    work = a.keep or tempfile.mkdtemp(prefix="validate_")
+    os.makedirs(work, exist_ok=True)
+    t0 = time.perf_counter()
+    done = []
+    try:
+        with ThreadPoolExecutor(max_workers=a.jobs) as ex:
+            futs = {ex.submit(one, s, work, figdir): s
+                    for s in sorted(specs, key=lambda s: -s["minutes"])}
+            for fut in as_completed(futs):
+                r = fut.result()
+                done.append(r)
+                res = ", ".join(f"{c['quantity'][:40]}: {fmt(c['measured'])} {verdict(c)}"
+                                for c in r["checks"])
+                print(f"[{time.perf_counter() - t0:7.0f} s] {r['name']}: {res}", flush=True)
+    finally:
+        if not a.keep:
+            shutil.rmtree(work, ignore_errors=True)
+    order = {s["name"]: k for k, s in enumerate(plan(a.level))}
+    runs = sorted(kept + done, key=lambda r: order.get(r["name"], len(order)))
+    prov = bench_provenance()
+    write_json(path, {"level": a.level, "jobs": a.jobs,
+                      "wall_time_s": round(time.perf_counter() - t0, 1), "runs": runs}, prov)
+    print(render())
+    failed_runs = [r["name"] for r in done if r.get("returncode") != 0]
+    if failed_runs:
+        print("runs that did not complete: " + ", ".join(failed_runs), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
