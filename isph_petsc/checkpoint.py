@@ -10,7 +10,8 @@ Layout (FILE.checkpoint.h5 beside the output; the output's own layout where the 
                the same lists: a restart is bitwise in serial)
   /history/solver/<stat>, /history/probes/<name>, /history/steps/<field>   the rows so far
 It is written as FILE.checkpoint.h5.tmp and renamed over the previous one, so a kill at any
-moment leaves the last complete checkpoint readable.
+moment leaves the last complete checkpoint readable, and so does a write that fails (disk full:
+the .tmp is removed, WriteError raised on every rank).
 """
 import json
 import os
@@ -21,6 +22,7 @@ import numpy as np
 from .config import ConfigError
 from .parallel import parent_gids
 from .particles import ParticleSet
+from .paths import GuardedFile, WriteError, agree, os_error_info
 
 FORMAT = "isph_petsc-checkpoint-1"
 _ARRAYS = ("x", "kind", "vol", "gid", "u", "p", "rho", "normal", "face_normals", "offset",
@@ -33,30 +35,55 @@ def checkpoint_path(output):
 
 def write(path, decomp, ps, x_lists, meta, history):
     """Writes the checkpoint (collective: particles gathered by gid on rank 0, which writes).
-    history: {"solver": {stat: list}, "probes": {...}, "steps": {...}}."""
+    history: {"solver": {stat: list}, "probes": {...}, "steps": {...}}. A write that fails
+    (disk full, ...) leaves the previous checkpoint as it was, removes the .tmp and raises
+    WriteError on every rank."""
     n = ps.n_owned
     parent_gid = parent_gids(ps)[:n]
     arrays = [getattr(ps, k)[:n] for k in _ARRAYS] + [parent_gid, x_lists[:n]]
     got = decomp.gather_by_gid(ps.gid[:n], *arrays)
-    if got is None:
-        return
-    tmp = path + ".tmp"
-    with h5py.File(tmp, "w") as f:
-        m = f.create_group("meta")
-        m.attrs["format"] = FORMAT
-        for k, v in meta.items():
-            m.attrs[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
-        g = f.create_group("particles")
-        for k, a in zip(_ARRAYS + ("parent_gid", "x_lists"), got):
-            g.create_dataset(k, data=a.astype(np.int8) if a.dtype == bool else a)
-        h = f.create_group("history")
-        for group, cols in history.items():
-            hg = h.create_group(group)
-            for k, vals in cols.items():
-                hg.create_dataset(k, data=np.asarray(vals))
-    with open(tmp, "rb") as f:           # on disk before it replaces the previous one
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    failed = None
+    if got is not None:                  # rank 0
+        tmp = path + ".tmp"
+        try:
+            _write_file(tmp, meta, got, history)
+            os.replace(tmp, path)
+        except OSError as e:
+            failed = os_error_info(e)
+            try:
+                os.remove(tmp)
+            except OSError:
+                pass
+    failed = agree(decomp, failed)
+    if failed is not None:
+        raise WriteError("checkpoint", path, *failed,
+                         when=f"while writing the checkpoint at step {meta['step']}, t = "
+                              f"{meta['time']:.6g} s")
+
+
+def _write_file(tmp, meta, got, history):
+    """The checkpoint file ``tmp``, on disk; OSError if any write failed (through the guard:
+    HDF5 never sees the error and closes cleanly)."""
+    g = GuardedFile(tmp)
+    try:
+        with h5py.File(g, "w") as f:
+            m = f.create_group("meta")
+            m.attrs["format"] = FORMAT
+            for k, v in meta.items():
+                m.attrs[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
+            gp = f.create_group("particles")
+            for k, a in zip(_ARRAYS + ("parent_gid", "x_lists"), got):
+                gp.create_dataset(k, data=a.astype(np.int8) if a.dtype == bool else a)
+            h = f.create_group("history")
+            for group, cols in history.items():
+                hg = h.create_group(group)
+                for k, vals in cols.items():
+                    hg.create_dataset(k, data=np.asarray(vals))
+        g.fsync()                        # on disk before it replaces the previous one
+    finally:
+        g.close()
+    if g.error is not None:
+        raise g.error
 
 
 def read(path, case_name):

@@ -3,11 +3,13 @@
 
 Application flags have two dashes; single-dash options (``-ksp_type bcgs``) go to PETSc's options
 database untouched, so any PETSc option works as in any PETSc program. Exit codes: 0 success,
-2 bad input (one message naming the value and the fix), 3 a pressure solve that did not
-converge or a blow-up (non-finite values, collapsed time step).
+2 bad input (one message naming the value and the fix; also a file the run cannot write, found
+before it starts), 3 a pressure solve that did not converge, a blow-up (non-finite values,
+collapsed time step) or a write that failed during the run (disk full, ...).
 """
 import os
 import sys
+import time
 
 from .config import (COMMON_PARAMS, ConfigError, config_tokens, flags_with_values, parse_params,
                      read_config)
@@ -204,6 +206,16 @@ def cmd_run(argv):
         return _err(str(e))
     from .petsc_setup import init_petsc
     PETSc = init_petsc(petsc)
+    from .paths import WriteError, check_writable
+    # every file the run writes must be writable before it starts (rank 0 writes them all)
+    problem = None
+    if PETSc.COMM_WORLD.getRank() == 0:
+        problem = check_writable([("output", out, "--output", "file"),
+                                  ("summary", summary, "--summary", "file")])
+    if PETSc.COMM_WORLD.getSize() > 1:
+        problem = PETSc.COMM_WORLD.tompi4py().bcast(problem)
+    if problem:
+        return _err(problem)
     from .pressure import PressureSolveError
     from .runner import SimulationError, run
     try:
@@ -213,6 +225,8 @@ def cmd_run(argv):
         return _err(str(e))
     except (PressureSolveError, SimulationError) as e:     # decided on all ranks together
         return _err(f"{e} Partial output kept as {out}.partial.", 3)
+    except WriteError as e:                                 # raised on all ranks together
+        return _err(str(e), 3)
     except PETSc.Error as e:
         lines = [ln.split("] ", 1)[-1].strip() for ln in str(e).splitlines() if ln.strip()]
         why = next((ln for ln in reversed(lines) if "Unable" in ln or "Unknown" in ln), lines[-1])
@@ -256,13 +270,57 @@ def cmd_plot(argv):
         if k + 1 >= len(argv):
             return _err("--out needs a directory")
         out = argv[k + 1]
+    from .paths import check_writable
+    out_dir = out or os.path.dirname(os.path.abspath(path))
+    problem = check_writable([("plots", out_dir, "--out", "folder")])
+    if problem:
+        return _err(problem)
+    start = time.time()
     try:
         files = plot_file(path, out)
-    except (OSError, KeyError, ConfigError) as e:
+    except OSError as e:
+        failed = _failed_plot(e, out_dir, path, start)
+        if failed is not None:
+            return _err(failed, 3)
+        return _err(f"cannot plot {path!r}: {e}")
+    except (KeyError, ConfigError) as e:
         return _err(f"cannot plot {path!r}: {e}")
     for f in files:
         print(f)
     return 0
+
+
+def _failed_plot(e, out_dir, path, start):
+    """The message for a plot that could not be written (None: ``e`` is not such a failure,
+    e.g. an unreadable input). A half-written figure is removed."""
+    import errno
+    from .paths import cause, fix, show
+    name = getattr(e, "filename", None)
+    folder = os.path.abspath(out_dir)
+    removed = ""
+    if name is not None:               # the figure could not be opened: nothing was written
+        if os.path.dirname(os.path.abspath(name)) != folder:
+            return None
+    elif e.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO):
+        return None
+    else:                              # failed while writing: the newest figure is half of one
+        stem = os.path.splitext(os.path.basename(path))[0] + "_"
+        try:
+            cands = [os.path.join(folder, f) for f in os.listdir(folder)
+                     if f.startswith(stem) and f.endswith(".png")]
+            cands = [f for f in cands if os.path.getmtime(f) >= start - 1.0]
+        except OSError:
+            cands = []
+        if cands:
+            name = max(cands, key=os.path.getmtime)
+            try:
+                os.remove(name)
+                removed = " (the half-written file was removed)"
+            except OSError:
+                pass
+    what = f"the plot {show(name)!r}" if name else f"the plots to {show(folder)!r}"
+    return (f"cannot write {what}: {cause(e.errno, e.strerror or str(e))}{removed}; "
+            f"{fix(e.errno)} and plot again")
 
 
 def main(argv=None):

@@ -22,6 +22,9 @@ import time as time_mod
 import h5py
 import numpy as np
 
+from .paths import (GuardedFile, WriteError, _remove_quietly, agree, fix, os_error_info, show,
+                    write_text_atomic)
+
 FLUSH_EVERY_S = 1.0
 SNAPSHOT_FIELDS = {"position": "x", "velocity": "u", "pressure": "p", "density": "rho",
                    "kind": "kind", "free_surface": "free_surface", "gid": "gid"}
@@ -34,7 +37,12 @@ class RunWriter:
     """Writes one run's file. With a Decomposition on several ranks, rank 0 writes and every
     rank takes part in write_snapshot (the particles are gathered by gid; a rank owning no
     particle sends an empty block, so nothing hangs); the other calls are no-ops elsewhere.
-    Snapshots are in gid order on any number of ranks: one layout."""
+    Snapshots are in gid order on any number of ranks: one layout.
+
+    A write that fails on rank 0 (disk full, ...) stops the writing there; every rank learns of
+    it at the next snapshot, forced flush or the end (one small broadcast each; at once in
+    serial) and raises WriteError, naming the file, the cause, the step and ``checkpoint``: the
+    last checkpoint written (the runner sets it) or restarted from."""
 
     def __init__(self, path, meta, probe_names=(), decomp=None):
         from .parallel import Decomposition
@@ -43,14 +51,27 @@ class RunWriter:
         self.path = os.path.abspath(path)
         self.partial = self.path + ".partial"
         self.snapshots = []
-        if not self.root:
-            return
+        self.checkpoint = ((meta["restarted_from"], float(meta["restart_time"]))
+                           if "restarted_from" in meta else None)
+        self.error = None          # rank 0: (path, OSError, when) of the first failed write
+        self.f = self._file = None
+        self._at = (0, 0.0)        # the last step and time queued (for the messages)
+        if self.root:
+            self._guarded("while creating it", self._create, meta, probe_names)
+        try:
+            self._sync()
+        except WriteError as e:
+            self.close(f"failed: {e}")
+            raise
+
+    def _create(self, meta, probe_names):
         os.makedirs(os.path.dirname(self.path), exist_ok=True)
         # a stale result of an earlier run must not survive next to this run's (partial) output
         for stale in (self.path, os.path.splitext(self.path)[0] + ".xdmf"):
             if os.path.exists(stale):
                 os.remove(stale)
-        self.f = h5py.File(self.partial, "w")
+        self._file = GuardedFile(self.partial)
+        self.f = h5py.File(self._file, "w")
         m = self.f.create_group("meta")
         for k, v in meta.items():
             m.attrs[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
@@ -67,6 +88,39 @@ class RunWriter:
         self._pending = {}
         self._last_flush = time_mod.perf_counter()
 
+    # ------------------------------------------------------------------ failures
+    def _guarded(self, when, fn, *args, path=None):
+        """Rank 0: ``fn(*args)`` unless a write failed before; the first OSError (raised, or
+        kept by the HDF5 file's guard) is kept with the file and ``when``."""
+        if self.error is not None:
+            return
+        try:
+            fn(*args)
+        except OSError as e:
+            self.error = (path or getattr(e, "filename", None) or self.partial, e, when)
+            return
+        if self._file is not None and self._file.error is not None:
+            self.error = (self.partial, self._file.error, when)
+
+    def _sync(self):
+        """Raises WriteError on every rank if a write failed on rank 0 (collective with a
+        decomposition of several ranks)."""
+        info = None
+        if self.root and self.error is not None:
+            p, e, when = self.error
+            info = (p,) + os_error_info(e) + (when,)
+        info = agree(self.decomp, info)
+        if info is not None:
+            what = "XDMF sidecar" if info[0].endswith(".xdmf") else "output"
+            err = WriteError(what, info[0], info[1], info[2], info[3])
+            err.checkpoint = self.checkpoint
+            raise err
+
+    def _when(self, what):
+        step, t = self._at
+        return f"while writing {what} at step {step}, t = {t:.6g} s"
+
+    # ------------------------------------------------------------------ writing
     def write_snapshot(self, step, time, ps, extra=None):
         """The owned particles' fields (and ``extra`` per-particle arrays), in gid order.
         Collective with a decomposition."""
@@ -74,9 +128,13 @@ class RunWriter:
         data = {d: getattr(ps, a)[:n] for d, a in SNAPSHOT_FIELDS.items()}
         data.update({d: np.asarray(a)[:n] for d, a in (extra or {}).items()})
         got = self.decomp.gather_by_gid(ps.gid[:n], *data.values())
-        if not self.root:
-            return
-        data = dict(zip(data, got))
+        if self.root:
+            self._at = (step, time)
+            self._guarded(self._when("the snapshot"), self._write_snapshot, step, time,
+                          dict(zip(data, got)))
+        self._sync()
+
+    def _write_snapshot(self, step, time, data):
         n = data["gid"].shape[0]
         name = f"{step:06d}"
         g = self.f["snapshots"].create_group(name)
@@ -91,12 +149,13 @@ class RunWriter:
             pg[dname] = g[dname]
         pg.attrs["time"] = time
         pg.attrs["step"] = step
-        self.snapshots.append((name, time, n))
         self.f["meta"].attrs["time"] = time
         self.f["meta"].attrs["step"] = step
+        self.f.flush()             # a failed write is the snapshot's, not the next flush's
+        self.snapshots.append((name, time, n))
 
     def _queue(self, group, values, int_keys=()):
-        if not self.root:
+        if not self.root or self.error is not None:
             return
         q = self._pending.setdefault(group, {})
         for k, v in values.items():
@@ -117,6 +176,7 @@ class RunWriter:
         self._pending = {}
 
     def append_solve(self, step, time, stats):
+        self._at = (step, time)
         d = stats.as_dict()
         d.update(step=step, time=time)
         self._queue("solver", {k: d[k] for k in SOLVER_FIELDS},
@@ -131,28 +191,101 @@ class RunWriter:
 
     def flush(self, force=True):
         """Writes the queued rows and flushes the file: always when forced, else at most once
-        per FLUSH_EVERY_S of wall time (a killed run loses at most that much history)."""
-        if not self.root:
-            return
-        now = time_mod.perf_counter()
-        if force or now - self._last_flush >= FLUSH_EVERY_S:
-            self._write_pending()
-            self.f.flush()
-            self._last_flush = now
+        per FLUSH_EVERY_S of wall time (a killed run loses at most that much history). Called
+        on every rank alike; a forced flush is collective with a decomposition (a failed
+        write is raised there; in serial at once)."""
+        if self.root:
+            now = time_mod.perf_counter()
+            if force or now - self._last_flush >= FLUSH_EVERY_S:
+                self._guarded(self._when("the history"), self._flush)
+                self._last_flush = now
+        if force or self.decomp.size == 1:
+            self._sync()
+
+    def _flush(self):
+        self._write_pending()
+        self.f.flush()
 
     def close(self, status, extra_meta=None):
-        if not self.root:
-            return self.path if status == "complete" else self.partial
+        """Ends the file. 'complete' (every rank; collective): FILE.partial becomes FILE, with
+        the XDMF sidecar; a failed write raises WriteError and leaves FILE.partial marked
+        failed. Any other status (after a failure; no messages between ranks): FILE.partial
+        keeps it, as far as it can still be written."""
+        if status != "complete":
+            if self.root:
+                self._end(status)
+            return self.partial
+        xdmf = os.path.splitext(self.path)[0] + ".xdmf"
+        if self.root:
+            end = "at the end of the run"
+            self._guarded(end, self._finish, extra_meta)
+            self._guarded(end, write_xdmf, self.path, self.snapshots, path=xdmf)
+            self._guarded(end, self._seal)
+            self._guarded(end, os.replace, self.partial, self.path)
+        try:
+            self._sync()
+        except WriteError as e:
+            if self.root:
+                _remove_quietly(xdmf)          # it would point to a file that is not there
+                self._mark_failed(f"failed: {e}")
+            raise
+        return self.path
+
+    def _finish(self, extra_meta):
         self._write_pending()
         m = self.f["meta"].attrs
         for k, v in (extra_meta or {}).items():
             m[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
-        m["status"] = status
-        self.f.close()
-        if status == "complete":
-            os.replace(self.partial, self.path)
-            write_xdmf(self.path, self.snapshots)
-        return self.path if status == "complete" else self.partial
+        self.f.flush()
+
+    def _seal(self):
+        self.f["meta"].attrs["status"] = "complete"
+        self.f.flush()
+        self._file.fsync()         # on disk before it is renamed to the result
+        f, self.f = self.f, None
+        f.close()
+        self._file.close()
+
+    def _close_file(self):
+        """Closes the file after a failure, quietly: the failure is being reported already."""
+        f, self.f = self.f, None
+        if f is not None:
+            try:
+                f.close()
+            except Exception:      # noqa: BLE001
+                pass
+        if self._file is not None:
+            self._file.close()
+
+    def _end(self, status):
+        """Rank 0: the status into the open file unless its writes failed (then the file is
+        closed as it is), and the file closed."""
+        if self.f is not None and self._file.error is None:
+            try:
+                self._write_pending()
+                self.f["meta"].attrs["status"] = status
+            except Exception:      # noqa: BLE001 - the failure is being reported already
+                pass
+        self._close_file()
+
+    def _mark_failed(self, status):
+        """Rank 0, after a failed end: FILE.partial marked failed if it can be written (not
+        after a failed write into it: the file on disk then ends where the failure was)."""
+        if self.f is not None:
+            self._end(status)
+            return
+        if self._file is None or self._file.error is not None or not os.path.exists(self.partial):
+            return
+        try:
+            g = GuardedFile(self.partial, create=False)
+        except OSError:
+            return
+        try:
+            with h5py.File(g, "r+") as f:
+                f["meta"].attrs["status"] = status
+        except Exception:          # noqa: BLE001 - a failure is being reported already
+            pass
+        g.close()
 
 
 def write_xdmf(h5path, snapshots):
@@ -179,7 +312,26 @@ def write_xdmf(h5path, snapshots):
                     f'Format="HDF">{g}/{field}</DataItem>', '</Attribute>']
         out.append('</Grid>')
     out += ['</Grid>', '</Domain>', '</Xdmf>']
-    tmp = os.path.splitext(h5path)[0] + ".xdmf.tmp"
-    with open(tmp, "w") as f:
-        f.write("\n".join(out) + "\n")
-    os.replace(tmp, os.path.splitext(h5path)[0] + ".xdmf")
+    write_text_atomic(os.path.splitext(h5path)[0] + ".xdmf", "\n".join(out) + "\n")
+
+
+def write_summary(path, summary, decomp=None, checkpoint=None, output=None):
+    """The summary JSON at ``path``, written by rank 0 as PATH.tmp and renamed (never half a
+    file: the .tmp is removed if a write fails). Collective with a decomposition: a failure
+    raises WriteError on every rank, naming the complete ``output`` (or else ``checkpoint``,
+    the last one kept)."""
+    failed = None
+    if decomp is None or decomp.rank == 0:
+        try:
+            write_text_atomic(path, json.dumps(summary, indent=2))
+        except OSError as e:
+            failed = os_error_info(e)
+    failed = agree(decomp, failed)
+    if failed is not None:
+        note = ""
+        if output is not None:
+            note = (f"the output {show(output)} is complete (its /meta holds the metrics): "
+                    f"{fix(failed[0])} and run again for the summary file")
+        err = WriteError("summary", path, *failed, when="at the end of the run", note=note)
+        err.checkpoint = checkpoint
+        raise err

@@ -11,8 +11,9 @@ import numpy as np
 from . import __version__
 from . import checkpoint as ckpt
 from .config import ConfigError
-from .output import RunWriter
+from .output import RunWriter, write_summary
 from .parallel import Decomposition
+from .paths import WriteError
 from .petsc_setup import unused_options, user_options
 from .pressure_system import Numerics
 from .pressure import PressureSolveError, SolveStats
@@ -388,6 +389,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                         "initial_counters": initial_counters,
                         "checkpoint_interval": checkpoint_interval},
                        ckpt.columns(solve_rows, history, step_rows))
+            writer.checkpoint = (chk_path, tnow)      # named when a later write fails
             timer.add("checkpoint", time.perf_counter() - t)
         loop0 = time.perf_counter()
         dt_gravity = gravity_dt(scene)
@@ -473,6 +475,8 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         if checkpoint_interval > 0 and step > 0:
             save_checkpoint()             # the end state: a later run can go on from here
     except BaseException as e:
+        if isinstance(e, WriteError):     # raised on every rank together: name what is kept
+            e.checkpoint, e.partial = writer.checkpoint, writer.partial
         writer.close(f"failed: {e}")
         raise
     ps = scene.particles
@@ -547,10 +551,6 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     summary["wall_time_s"] = round(time.perf_counter() - wall0, 6)
     writer.close("complete", {"stage_times_s": summary["stage_times_s"],
                               "wall_time_s": summary["wall_time_s"], "metrics": metrics})
-    if summary_path and root:
-        tmp = summary_path + ".tmp"
-        os.makedirs(os.path.dirname(os.path.abspath(summary_path)), exist_ok=True)
-        with open(tmp, "w") as f:
-            json.dump(summary, f, indent=2)
-        os.replace(tmp, summary_path)
+    if summary_path:
+        write_summary(summary_path, summary, decomp, writer.checkpoint, output)
     return summary

@@ -23,11 +23,10 @@ orig = st.corrected_gradient
 first, count = int(os.environ["NAN_AT_CALL"]), int(os.environ["NAN_CALLS"])
 value = float(os.environ.get("POISON", "nan"))
 calls = [0]
-def poisoned(x, vol, p, rows, *rest):
-    orig(x, vol, p, rows, *rest)
+def poisoned(x, vol, p, rows, nbr_ptr, nbr_idx, h, kernel, grad, *rest):
+    orig(x, vol, p, rows, nbr_ptr, nbr_idx, h, kernel, grad, *rest)
     calls[0] += 1
     if first <= calls[0] < first + count:
-        grad = rest[-2]
         grad[np.flatnonzero(rows)[0], 0] = value
 st.corrected_gradient = poisoned
 from isph_petsc.cli import main
