@@ -4,7 +4,7 @@ Runs the two presets of the seed at the particle numbers of its Figs. 8-9 (40x80
 through the command line, exactly as a user would, and writes
 
   bench/results/dam_break_study.json   every run's metrics, time-stepping and stage timings
-  bench/results/dam_break_study.md     the tables quoted in the README
+  bench/results/dam_break_study.md     the tables quoted in docs/design_findings.md
   bench/results/dam_break_front.png    preset a: front Z(T) per resolution vs Martin & Moyce
   bench/results/dam_break_pressure.png preset b: p1 per resolution vs Buchner (2002)
 

@@ -2,7 +2,7 @@
 solitary waves (seed and Grilli), run through the command line as a user would.
 
 Writes bench/results/moving_boundaries.json (every run's summary: metrics, time stepping, stage
-timings, wall time) and bench/results/moving_boundaries.md (the tables quoted in the README),
+timings, wall time) and bench/results/moving_boundaries.md (the tables quoted in docs/design_findings.md),
 and, per run, the case's own figures (``isph-petsc plot``) under bench/results/figures/ for the
 runs marked as published.
 

@@ -80,7 +80,7 @@ def build(prm, numerics):
     if prm["centre"] is None:
         # measured: with the MLS centre the line-pattern pressure mode of the stretched toe
         # grows (blow-up at t sqrt(g/h) ~ 0.7 in preset b, 40x80); the nodal centre keeps the
-        # rows' diagonal (README, "Design findings")
+        # rows' diagonal (docs/design_findings.md)
         numerics = dataclasses.replace(numerics, centre="nodal")
     if prm["n_theta"] is None and numerics.centre == "nodal":
         # measured (manufactured Poisson, n = 80): with the nodal centre 4 circle points give

@@ -86,7 +86,7 @@ FALTINSEN_DATA = "faltinsen2000_sloshing_elevation.csv"     # in the shared data
 
 
 def build(prm, numerics):
-    # measured (README, "Design findings"): with the MLS centre a 42 kPa single-row spike at
+    # measured (docs/design_findings.md): with the MLS centre a 42 kPa single-row spike at
     # 0.85 s (seed, ny 20); with quadratic MLS in the rows next to the free surface a
     # checkerboard pressure mode under the crowded surface near the walls (Faltinsen, ny 26:
     # first spike 0.81 s, blow-up 1.9 s); nodal centre + linear surface rows run the record

@@ -101,7 +101,7 @@ COMMON_PARAMS = (
     Param("surface_mls", str, None, "MLS order of the inner rows within 2h of the free surface: "
           "linear, or the same as --mls (default: the case's)", choices=("linear", "same")),
     Param("waterline_dirichlet", bool, None, "wall particles at or above the water line (nearest "
-          "fluid particle on the free surface) get p = 0 (default off; measured in the README)"),
+          "fluid particle on the free surface) get p = 0 (default off; measured in docs/design_findings.md)"),
     Param("courant", float, None, "adaptive dt <= courant dx/|u|max (default: the case's)",
           minimum=0.0, maximum=2.0),
     Param("dt", float, None, "fixed time step [s] instead of the adaptive one", minimum=0.0,

@@ -9,7 +9,7 @@ relative. The asserted bounds, 1e-9 dx for positions, 1e-9 sqrt(g H) for velocit
 1e-8 rho g H for pressure, sit 30 times (positions, dx = 0.012-0.02 m) to three orders
 (pressure) above that and six orders or more below what any halo error produces (a ghost missing from one stencil changes that row's pressure by
 percent of rho g H). With the default rtol 1e-6 the runs differ at the solver tolerance
-instead (still water: 1.3e-6 relative); the README reports those figures.
+instead (still water: 1.3e-6 relative); docs/design_findings.md reports those figures.
 The PETSc iteration counts of both runs are printed (pytest -rP shows them)."""
 import json
 import os

@@ -11,7 +11,7 @@ from isph_petsc.config import COMMON_PARAMS, NUMERICS_DEFAULTS, parse_params
 from isph_petsc.pressure_system import Numerics
 from isph_petsc.runner import build_scene, numerics_from
 
-# what a case may choose for itself, documented in its module and in the README's case table
+# what a case may choose for itself, documented in its module and in the user guide's case table (docs/user_guide.md)
 CASE_CHOICES = {"centre", "n_theta", "surface_linear", "waterline_dirichlet"}
 
 
