@@ -253,7 +253,14 @@ def print_summary(s, out, summary_path):
           f"steps {s['steps']}  wall time {s['wall_time_s']:.3f} s")
     print(f"  solver {sol['ksp_type']}/{sol['pc_type']} rtol {sol['rtol']:g}: iterations mean "
           f"{sol['iterations_mean']:.1f} max {sol['iterations_max']}, all converged "
-          f"{sol['all_converged']}")
+          f"{sol['all_converged']}" + (f" ({sol['krylov_failures']} Krylov failure(s), "
+                                       f"{sol['direct_fallbacks']} rescued by the direct LU)"
+                                       if sol.get("krylov_failures") else ""))
+    total = s.get("corrections", {}).get("total", {})
+    acted = [f"{k} {v}" for k, v in total.items()
+             if v and k not in ("mls_quadratic", "krylov_failures", "direct_fallbacks")]
+    if acted:
+        print("  corrections over the run: " + ", ".join(acted))
     print("  stages [s]: " + ", ".join(f"{k} {v:.4f}" for k, v in s["stage_times_s"].items()))
     for k, v in s["metrics"].items():
         print(f"  {k}: {v if not isinstance(v, float) else f'{v:.6g}'}")

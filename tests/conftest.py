@@ -16,6 +16,15 @@ def run_cli(args, **kw):
                           timeout=kw.pop("timeout", 300), **kw)
 
 
+def pytest_collection_modifyitems(config, items):
+    """The benchmark smoke tests (tests/bench) are slow by nature: outside the quick suite
+    (scripts/test.sh --quick runs -m "not slow"); elsewhere a test says so with
+    @pytest.mark.slow."""
+    for item in items:
+        if os.sep + "bench" + os.sep in str(item.fspath):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session")
 def petsc_solver():
     """An in-process PressureSolver with default options except a tight rtol (1e-12)."""

@@ -12,6 +12,12 @@ COMM = MPI.COMM_WORLD
 pytestmark = pytest.mark.mpi
 
 
+def test_runs_on_two_ranks():
+    # scripts/test.sh launches this file under mpirun -n 2: on one rank every test below would
+    # pass without a message crossing ranks, so a launch that lost its second rank must fail
+    assert COMM.Get_size() == 2, f"the MPI tests run on {COMM.Get_size()} rank(s), not 2"
+
+
 def scene(n=40, seed=3):
     """A fluid cloud over [0, 2] x [0, 1] on a bed of wall particles, each with two dummies below."""
     rng = np.random.default_rng(seed)

@@ -9,6 +9,7 @@ import subprocess
 import time
 
 import h5py
+import pytest
 import numpy as np
 
 from conftest import CLI, ROOT, run_cli
@@ -52,6 +53,7 @@ def test_still_water_stays_still(tmp_path):
     assert s["solver"]["all_converged"]
 
 
+@pytest.mark.slow
 def test_short_dam_break_front_against_martin_moyce(tmp_path):
     # preset a at 20 x 40 particles to T = t sqrt(2g/l) = 3.5 (220 steps of the seed's dt).
     # Martin & Moyce's points with T < 3 after the stated 0.15 shift in T: good SPH results are
@@ -71,6 +73,7 @@ def test_short_dam_break_front_against_martin_moyce(tmp_path):
         assert f["steps/dt"].shape[0] == s["steps"] - 1
 
 
+@pytest.mark.slow
 def test_killed_run_leaves_a_readable_partial_file(tmp_path):
     out = tmp_path / "k.h5"
     p = subprocess.Popen(CLI + ["run", "dam_break", "--preset", "b", "--output", str(out), "--quiet"],

@@ -88,6 +88,7 @@ def test_still_water_one_and_two_ranks(tmp_path):
     assert s2["metrics"]["p_error_max_rel"] < 1e-9          # hydrostatic to the tight rtol
 
 
+@pytest.mark.slow
 def test_dam_break_one_and_two_ranks(tmp_path):
     """Dam break (b): 1,800 fluid particles, the first 0.05 s (25 steps; the slab boundary cuts
     the collapsing column). Later the flow itself amplifies round-off: at the column's
@@ -98,6 +99,7 @@ def test_dam_break_one_and_two_ranks(tmp_path):
     compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.05"], 0.6, 0.02)
 
 
+@pytest.mark.slow
 def test_sloshing_one_and_two_ranks(tmp_path):
     """The seed's sloshing tank, moving walls (inertial frame): the tank and its dummies migrate
     between ranks as it sways."""

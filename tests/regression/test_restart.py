@@ -58,6 +58,7 @@ def kill_after_checkpoint(args, out, t_kill):
     ["dam_break", "--dx", "0.04", "--t-end", "0.6"],
     ["sloshing", "--ny", "10", "--t-end", "0.6"],
     ["solitary_wave", "--ny", "6", "--t-end", "0.6"]], ids=["dam_break", "sloshing", "piston"])
+@pytest.mark.slow
 def test_killed_run_restarts_bitwise(tmp_path, args):
     full = tmp_path / "full.h5"
     r = run_cli(["run", *args, "--output", str(full), "--quiet"])
@@ -76,6 +77,7 @@ def test_killed_run_restarts_bitwise(tmp_path, args):
         assert f["meta"].attrs["restart_time"] == t
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(MPIRUN is None, reason="mpirun not found")
 @pytest.mark.parametrize("first,second", [(2, 1), (1, 2)], ids=["2to1", "1to2"])
 def test_restart_on_another_number_of_ranks(tmp_path, first, second):

@@ -19,6 +19,7 @@ from isph_petsc.motion import Sway
 from isph_petsc.runner import numerics_from
 
 
+@pytest.mark.slow
 def test_sloshing_runs_in_both_frames(tmp_path):
     law = Sway(0.05, 1.5)
     for frame in ("inertial", "tank"):
@@ -159,3 +160,22 @@ def test_linear_sloshing_reference_solves_its_modal_equations():
         amp = 2.0 / T0s * np.trapz(lin * np.cos(ws * ts), ts)
         qs = -(-1.0) * a0 * ws * ws * (xi - L / 2) / g
         assert amp == pytest.approx(qs, rel=0.03)
+
+
+@pytest.mark.slow
+def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
+    """The seed's violent sloshing (a0 = 0.05 m, T0 = 1.5 s) at a coarse ny 8 over four wall
+    impacts: a physical quantity, not only invariants. The interval between impacts must match
+    the forcing period (../shared/data/README.md, "Sloshing"); the criterion is the one
+    bench/validate.py states for every resolution: each interval after the start-up one within
+    10 % of T0 (the phase tolerance of the Faltinsen comparison, cases/sloshing.py ACCEPT).
+    Measured here: 5.8 % at ny 8, 1.9 % at ny 10, 0.6 % at ny 50."""
+    out = tmp_path / "seed.h5"
+    p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "6", "--output", str(out),
+                 "--quiet"])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "seed.summary.json").read_text())
+    m = s["metrics"]
+    assert len(m["p1_impact_times"]) >= 4, m["p1_impact_times"]
+    assert m["p1_impact_interval_max_rel_err"] <= sloshing.ACCEPT, m["p1_impact_intervals"]
+    assert s["time_stepping"]["lost_particles"] == 0

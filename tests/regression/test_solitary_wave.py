@@ -8,6 +8,7 @@ puts it. The wave's amplitude and shape are benchmark figures (bench/moving_boun
 import json
 
 import h5py
+import pytest
 import numpy as np
 
 from conftest import run_cli
@@ -46,3 +47,27 @@ def test_wave_maker_invariants(tmp_path):
         x, k = last["position"][...], last["kind"][...]
         piston = (k == 1) & (x[:, 1] > 0.25 * dx) & (np.abs(x[:, 0] - law.position(last.attrs["time"])) < 1e-9)
         assert piston.sum() >= int(2.5 * d / dx) - 1
+
+
+@pytest.mark.slow
+def test_incident_wave_has_the_generated_amplitude(tmp_path):
+    """The Goring piston's solitary wave at the first flat-bed gauge (x = 2 m), coarse (ny 10,
+    to t = 2.5 s, past the crest at 1.72 s): the crest's amplitude, from a sech^2 fit of the
+    gauge record (robust to single surface particles, unlike the record's maximum), within 6 %
+    of the amplitude a the piston was driven for (../shared/data/README.md, "Solitary waves":
+    peaks within about 6 %). Measured: 1.014 a at ny 10 (0.915 a at ny 8: coarser than this
+    test's resolution the crest is damped beyond the criterion)."""
+    out = tmp_path / "inc.h5"
+    p = run_cli(["run", "solitary_wave", "--ny", "10", "--t-end", "2.5", "--output", str(out),
+                 "--quiet"])
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "inc.summary.json").read_text())
+    g1 = s["metrics"]["gauges"]["g1"]
+    assert g1["x"] == 2.0
+    assert abs(g1["fit_amplitude_over_a"] - 1.0) <= 0.06, g1
+    # the crest arrives when the theory says, to within the crest's own time scale 1/(K c)
+    # (K = sqrt(3a / 4d^3), c = sqrt(g (d + a)); 0.19 s here): another wave, or one generated
+    # late, would be off by more (measured 0.04 s late)
+    a, d = s["info"]["a"], s["info"]["d"]
+    tau = 1.0 / (np.sqrt(3 * a / (4 * d ** 3)) * np.sqrt(9.81 * (d + a)))
+    assert abs(g1["t_peak"] - g1["t_peak_theory"]) <= tau, (g1, tau)

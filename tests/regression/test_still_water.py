@@ -44,7 +44,10 @@ def test_all_seed_solver_combinations_converge(tmp_path, ksp, pc):
     s, _ = run_still_water(tmp_path, "--ny", "50", "-ksp_type", ksp, "-pc_type", pc, name=ksp + pc)
     sol = s["solver"]
     assert (sol["ksp_type"], sol["pc_type"]) == (ksp, pc)
-    assert sol["all_converged"], sol
+    # converged by the Krylov method itself: a solve the direct-LU fallback rescued (on by
+    # default) counts as a failure here, not as a pass
+    assert sol["all_converged"] and sol["krylov_failures"] == 0, sol
+    assert sol["direct_fallbacks"] == 0 and not any(r.startswith("DIRECT_LU") for r in sol["reasons"])
     # the discretisation is exact for hydrostatics, so only the solver tolerance (rtol 1e-6)
     # remains: every combination must beat the seed's best probe deviation, 2.4e-4 (Table 4,
     # GMRES), everywhere in the fluid, not only at the probe
