@@ -47,6 +47,11 @@ def test_wave_maker_invariants(tmp_path):
         x, k = last["position"][...], last["kind"][...]
         piston = (k == 1) & (x[:, 1] > 0.25 * dx) & (np.abs(x[:, 0] - law.position(last.attrs["time"])) < 1e-9)
         assert piston.sum() >= int(2.5 * d / dx) - 1
+    # its figures (plot_waves): the gauges against the solitary-wave theory, and the snapshots
+    q = run_cli(["plot", str(out), "--out", str(tmp_path / "fig")])
+    assert q.returncode == 0, q.stderr
+    for suffix in ("_gauges.png", "_snapshots.png"):
+        assert (tmp_path / "fig" / f"sw{suffix}").stat().st_size > 10000, suffix
 
 
 @pytest.mark.slow
