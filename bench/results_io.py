@@ -14,11 +14,12 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def run_isph(args, name, run_dir, reuse_dir=None, ranks=1):
+def run_isph(args, name, run_dir, reuse_dir=None, ranks=1, timeout=None):
     """``isph-petsc run ARGS --output RUN_DIR/NAME.h5 --quiet`` from the repository root (under
     ``mpirun -n RANKS`` if ranks > 1), unless ``reuse_dir`` already holds NAME.summary.json
     (then that run is read instead). Returns (exit code, stderr, the summary dict or None if the
-    run failed, the output path); the exit code is None if mpirun is not installed."""
+    run failed, the output path); the exit code is None if mpirun is not installed. A run
+    longer than ``timeout`` seconds is killed (subprocess.TimeoutExpired)."""
     if reuse_dir and os.path.exists(os.path.join(reuse_dir, name + ".summary.json")):
         out, code, err = os.path.join(reuse_dir, name + ".h5"), 0, ""
     else:
@@ -30,7 +31,7 @@ def run_isph(args, name, run_dir, reuse_dir=None, ranks=1):
                 return None, "mpirun not found", None, out
             cmd = [mpirun, "-n", str(ranks), "--oversubscribe"] + cmd
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
-                           env=mpirun_env() if ranks > 1 else None)
+                           env=mpirun_env() if ranks > 1 else None, timeout=timeout)
         code, err = p.returncode, (p.stderr + p.stdout if ranks > 1 else p.stderr)
     summary = None
     if code == 0:
@@ -97,17 +98,18 @@ def stamp(fig, prov=None):
 
 def stamp_png(path, prov):
     """The footer of ``stamp`` added to a PNG made elsewhere (e.g. by ``isph-petsc plot``),
-    pixel for pixel otherwise."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    img = plt.imread(path)
+    pixel for pixel otherwise. Without pyplot (a Figure on its own Agg canvas), so that
+    benchmark threads may call it at the same time."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.image import imread
+    img = imread(path)
     h, w = img.shape[:2]
-    fig = plt.figure(figsize=(w / 100.0, h / 100.0), dpi=100)
+    fig = Figure(figsize=(w / 100.0, h / 100.0), dpi=100)
+    FigureCanvasAgg(fig)
     fig.figimage(img, 0, 0)
     stamp(fig, prov)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def write_results(out, stem, data, md):

@@ -17,17 +17,26 @@ temporary folder (--keep DIR keeps them).
 Criteria (../shared/data/README.md, "How to compare", and the literature; the same for every
 resolution, nothing tuned per record):
   still water       max |p - rho g (h - y)| <= 1 % of rho g h (the stress suite's bound)
-  manufactured      second-order convergence: fitted order >= 1.8 (isph_r_method.md 7)
+  manufactured      second-order convergence of the max and rms errors: fitted order >= 1.8
+                    (isph_r_method.md 7)
   surge front       Z(T - 0.15) within 5 % of every data point with T < 3 (Martin & Moyce 1952
                     a = 2.25 and 1.125 in; Koshizuka & Oka 1996), one stated shift of 0.15 in T
   wall pressure     impact arrival within 0.1 t sqrt(g/h) and the plateau (t sqrt(g/h) 3.5-5.5)
                     within 10 % of Buchner (2002)
-  seed sloshing     every interval between wall impacts within 10 % of the forcing period
+  seed sloshing     every interval between wall impacts after the start-up one within 10 % of
+                    the forcing period
   Faltinsen         gauge rms within 10 % of the record's, phase lag within 0.1 T
-  solitary wave     incident crest at the flat-bed gauges within 6 % of the amplitude a
+  solitary wave     incident crest at the flat-bed gauges within 6 % of the amplitude a (from a
+                    sech^2 fit of each gauge record: single surface particles do not move it)
   Grilli shoaling   gauge peaks within 6 % of the record, phase aligned at the first gauge
 Every run also reports its health: Krylov failures, LU fallbacks, lost particles and the
 scheme's corrections (README, "Run counters").
+
+The checks are evaluated from what each run record keeps (its summary's metrics, the front
+errors at the data points), so ``--recheck`` can evaluate a level's stored runs again with this
+file's criteria and labels without running them (the record says at which commit the checks
+were evaluated). A run that fails or crashes is a failing "run completes" check; the results
+file is written after every finished run.
 """
 import argparse
 import glob
@@ -60,6 +69,7 @@ FRONT_TOL, FRONT_T_MAX = 0.05, 3.0
 IMPACT_TOL, PLATEAU_TOL = 0.1, 0.10
 SLOSH_TOL, FALTINSEN_TOL, SOLITARY_TOL = 0.10, 0.10, 0.06
 STILL_TOL, ORDER_MIN = 0.01, 1.8
+RUN_TIMEOUT_S = 6 * 3600  # a run still going after this is killed and reported as crashed
 L_A = 0.05715             # Martin & Moyce's a = 2.25 in (preset a)
 MM_1125 = "martin_moyce_1952_front_a1.125in.csv"
 KO = "koshizuka_oka_1996_front_exp.csv"
@@ -155,21 +165,25 @@ def run_manufactured(spec):
         "from isph_petsc.pressure import PressureSolver\n"
         "from isph_petsc.pressure_system import Numerics\n"
         "s = PressureSolver()\n"
-        f"e = [float(manufactured.solve(n, Numerics(), s, jitter={spec['jitter']!r})[0]) "
+        f"e = [list(map(float, manufactured.solve(n, Numerics(), s, jitter={spec['jitter']!r})[:2])) "
         f"for n in {spec['ns']!r}]\n"
         "print(json.dumps(e))\n")
     t = time.perf_counter()
-    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                       timeout=RUN_TIMEOUT_S)
     rec = {"command": f"manufactured.solve(n, Numerics(), jitter={spec['jitter']:g}) for n in "
                       f"{spec['ns']}", "returncode": p.returncode,
-           "wall_time_s": round(time.perf_counter() - t, 2)}
+           "wall_time_s": round(time.perf_counter() - t, 2),
+           "commit": bench_provenance()["commit"]}
     if p.returncode:
         rec["error"] = p.stderr[-2000:]
         return rec
-    errs = json.loads(p.stdout.strip().splitlines()[-1])
+    errs = np.array(json.loads(p.stdout.strip().splitlines()[-1]))      # (rms, max) per n
     ns = np.array(spec["ns"], float)
-    rec["errors"] = dict(zip(map(str, spec["ns"]), errs))
-    rec["order"] = float(np.polyfit(np.log(1.0 / ns), np.log(errs), 1)[0])
+    rec["errors_rms"] = dict(zip(map(str, spec["ns"]), errs[:, 0].tolist()))
+    rec["errors_max"] = dict(zip(map(str, spec["ns"]), errs[:, 1].tolist()))
+    rec["order_rms"] = float(np.polyfit(np.log(1.0 / ns), np.log(errs[:, 0]), 1)[0])
+    rec["order_max"] = float(np.polyfit(np.log(1.0 / ns), np.log(errs[:, 1]), 1)[0])
     return rec
 
 
@@ -192,11 +206,23 @@ def extract(summary):
 
 
 def one(spec, work, figdir):
+    """One run, its figures and checks; never raises: a crash of the run or of its analysis is
+    the record's error and a failing "run completes" check."""
+    try:
+        return _one(spec, work, figdir)
+    except Exception as e:                     # the level's other results must survive it
+        import traceback
+        return {**spec, "returncode": "crashed", "error": traceback.format_exc()[-2000:],
+                "checks": [check("run completes", "exit 0", f"crashed: {e!r}"[:200], False)]}
+
+
+def _one(spec, work, figdir):
     if spec["case"] == "manufactured":
         rec = {**spec, **run_manufactured(spec)}
     else:
         t = time.perf_counter()
-        code, err, summary, out = run_isph([spec["case"], *spec["args"]], spec["name"], work)
+        code, err, summary, out = run_isph([spec["case"], *spec["args"]], spec["name"], work,
+                                           timeout=RUN_TIMEOUT_S)
         rec = {**spec, "command": "isph-petsc run " + " ".join([spec["case"], *spec["args"]]),
                "returncode": code, "wall_time_s": round(time.perf_counter() - t, 2)}
         if code != 0:
@@ -204,10 +230,10 @@ def one(spec, work, figdir):
         else:
             rec["summary"] = extract(summary)
             hist = probe_history(out)
+            if spec["kind"].startswith("front"):
+                rec["front"] = front_record(spec["kind"], hist, float(summary["info"]["l"]))
             rec["figures"] = figures(spec, rec, out, hist, figdir)
-            rec["_hist"] = hist
     rec["checks"] = checks(rec)
-    rec.pop("_hist", None)
     return rec
 
 
@@ -233,35 +259,58 @@ def front_errors(hist, l, g, data, shift=FRONT_SHIFT, t_max=FRONT_T_MAX):
     return {f"{a:g}": float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
 
 
+FRONT_DATA = {"front_mm": refdata.MARTIN_MOYCE, "front_mm1125": MM_1125, "front_ko": KO}
+
+
+def front_record(kind, hist, l, g=9.81):
+    """What the front check needs, kept in the run record: the relative errors at the data
+    points for the stated shift and, for the sensitivity, for shifts 0, 0.1 and 0.2."""
+    d = refdata.load(FRONT_DATA[kind])
+    if d is None:
+        return None
+    return {"errors": front_errors(hist, l, g, d[1]),
+            "errors_by_shift": {f"{sh:g}": front_errors(hist, l, g, d[1], shift=sh)
+                                for sh in (0.0, 0.1, 0.2)}}
+
+
+def worst(errs):
+    """max |e| over the points; NaN if any point is NaN (a NaN must not pass a check)."""
+    a = np.abs(np.array(list(errs.values()), float))
+    return float(a.max()) if a.size else math.nan
+
+
 def checks(rec):
+    """The run's checks against its criteria, from what its record keeps."""
     kind = rec["kind"]
-    if rec.get("returncode") not in (0,):
-        return [check("run completes", "exit 0", f"exit {rec.get('returncode')}", False)]
+    if rec.get("returncode") != 0:
+        what = rec.get("returncode")
+        return [check("run completes", "exit 0", what if isinstance(what, str) else f"exit {what}",
+                      False)]
     if kind == "manufactured":
-        return [check("convergence order of max |p - p_exact|", f">= {ORDER_MIN}",
-                      round(rec["order"], 3), rec["order"] >= ORDER_MIN)]
+        return [check(f"convergence order of the {w} error |p - p_exact|", f">= {ORDER_MIN}",
+                      round(rec[f"order_{w}"], 3), rec[f"order_{w}"] >= ORDER_MIN)
+                for w in ("max", "rms")]
     s = rec["summary"]
     m, info = s["metrics"], s.get("info") or {}
-    g = 9.81
     out = []
     if kind == "hydrostatic":
         out.append(check("max |p - rho g (h - y)| / (rho g h)", f"<= {STILL_TOL:g}",
                          float(m["p_error_max_rel"]), m["p_error_max_rel"] <= STILL_TOL))
     elif kind.startswith("front"):
-        name = {"front_mm": refdata.MARTIN_MOYCE, "front_mm1125": MM_1125, "front_ko": KO}[kind]
-        d = refdata.load(name)
-        if d is None:
-            return [check("reference data", "present", "missing", None)]
-        errs = front_errors(rec["_hist"], float(info["l"]), g, d[1])
-        worst = max(abs(v) for v in errs.values()) if errs else math.nan
+        fr = rec.get("front")
+        if fr is None:
+            why = ("the record has no front errors (made by an older bench/validate.py): run it "
+                   "again" if refdata.load(FRONT_DATA[kind]) is not None else
+                   "the reference data is missing (../shared/data)")
+            return [check("surge front", f"<= {FRONT_TOL:g}", why, None)]
+        errs = fr["errors"]
+        w = worst(errs)
         out.append(check(f"surge front, max |Z/Z_data - 1| over T < {FRONT_T_MAX:g} "
                          f"({len(errs)} points), shift {FRONT_SHIFT:g}", f"<= {FRONT_TOL:g}",
-                         worst, worst <= FRONT_TOL))
-        rec["front_errors"] = errs
-        for sh in (0.0, 0.1, 0.2):
-            e = front_errors(rec["_hist"], float(info["l"]), g, d[1], shift=sh)
-            rec.setdefault("front_error_max_by_shift", {})[f"{sh:g}"] = (
-                max(abs(v) for v in e.values()) if e else None)
+                         w, w <= FRONT_TOL))
+        for sh, e in fr["errors_by_shift"].items():
+            out.append(check(f"the same with shift {sh} (sensitivity)", "(reported)", worst(e),
+                             None))
     elif kind == "wall_pressure":
         dt_imp = m.get("impact_time_diff", math.nan)
         out.append(check("impact arrival, t sqrt(g/h) model - record",
@@ -271,8 +320,9 @@ def checks(rec):
                          f"within +-{PLATEAU_TOL:g}", pl, abs(pl) <= PLATEAU_TOL))
     elif kind == "sloshing_period":
         e = m.get("p1_impact_interval_max_rel_err", math.nan)
-        out.append(check(f"largest |impact interval / T0 - 1| ({len(m.get('p1_impact_intervals', []))}"
-                         " intervals)", f"<= {SLOSH_TOL:g}", e, e <= SLOSH_TOL))
+        n = max(len(m.get("p1_impact_times", [])) - 2, 0)     # the start-up interval apart
+        out.append(check(f"largest |impact interval / T0 - 1| ({n} intervals after the start-up "
+                         "one)", f"<= {SLOSH_TOL:g}", e, e <= SLOSH_TOL))
     elif kind == "faltinsen":
         r, lag = m.get("eta_rms_ratio", math.nan), m.get("eta_phase_lag_T", math.nan)
         out.append(check("gauge rms, model / record", f"within 1 +- {FALTINSEN_TOL:g}", r,
@@ -283,11 +333,17 @@ def checks(rec):
             out.append(check("gauge rms, model / linear potential theory", "(reported)",
                              m["eta_rms_ratio_model_over_linear"], None))
     elif kind == "solitary":
+        toe = float(info.get("toe", math.inf))
+        flat = {k: v for k, v in m.get("gauges", {}).items() if v.get("x", math.inf) < toe}
+        fit = worst({k: v.get("fit_amplitude_over_a", math.nan) - 1.0 for k, v in flat.items()})
+        out.append(check(f"incident crest at the flat-bed gauges ({', '.join(flat) or 'none'}), "
+                         "max |A_fit/a - 1|", f"<= {SOLITARY_TOL:g}", fit, fit <= SOLITARY_TOL))
         e = m.get("amplitude_error_max_rel", math.nan)
-        out.append(check("incident crest at the flat-bed gauges, max |eta_max/a - 1|",
-                         f"<= {SOLITARY_TOL:g}", e, e <= SOLITARY_TOL))
+        out.append(check("the same from the records' maxima, max |eta_max/a - 1|", "(reported)",
+                         e, None))
     elif kind == "grilli":
         e = m.get("grilli_peak_err_max_rel", math.nan)
+        e = math.nan if e is None else e
         out.append(check("gauge peaks, max |model/record - 1|", f"<= {SOLITARY_TOL:g}", e,
                          e <= SOLITARY_TOL))
     vc = m.get("volume_change_rel")
@@ -335,12 +391,14 @@ def run_stamp(rec):
 
 
 def dam_break_figure(spec, rec, hist, figdir):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure on its own Agg canvas, not pyplot: two runs' threads may draw at once
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     info = rec["summary"].get("info") or {}
     g = 9.81
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     if spec["kind"] == "wall_pressure":
         h = float(info["h"])
         ts = hist["time"] / math.sqrt(h / g)
@@ -357,8 +415,7 @@ def dam_break_figure(spec, rec, hist, figdir):
         T = hist["time"] * math.sqrt(2 * g / l)
         ax.plot(T + FRONT_SHIFT, hist["front"] / l, "b-", lw=1.2,
                 label=f"ISPH_R, shifted by {FRONT_SHIFT:g} in T")
-        name = {"front_mm": refdata.MARTIN_MOYCE, "front_mm1125": MM_1125, "front_ko": KO}[spec["kind"]]
-        d = refdata.load(name)
+        d = refdata.load(FRONT_DATA[spec["kind"]])
         if d is not None:
             ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=4, mfc="none", label=spec["reference"])
         ax.axvline(FRONT_T_MAX, color="0.7", lw=0.8, ls=":")
@@ -372,7 +429,6 @@ def dam_break_figure(spec, rec, hist, figdir):
     stamp(fig, run_stamp(rec))
     fn = os.path.join(figdir, spec["name"] + ".png")
     fig.savefig(fn, dpi=110)
-    plt.close(fig)
     return fn
 
 
@@ -415,26 +471,37 @@ def render():
         n_pass = sum(c["passed"] is True for r in runs for c in r["checks"])
         n_fail = sum(c["passed"] is False for r in runs for c in r["checks"])
         L += [f"## Level `{level}`", "",
-              f"_{describe(res['provenance'])}; {len(runs)} runs, {res['wall_time_s'] / 60:.1f} "
-              f"min with {res['jobs']} at a time; checks: {n_pass} pass, {n_fail} fail._", "",
-              "| run | reference | quantity | criterion | measured | result |",
+              f"_Results file written by {describe(res['provenance'])}; {len(runs)} runs; "
+              f"checks: {n_pass} pass, {n_fail} fail._", "", "Made by:", ""]
+        for inv in res.get("invocations", []):
+            dirty = " (dirty tree)" if inv.get("dirty") else ""
+            took = (f", {inv['wall_time_s'] / 60:.1f} min with {inv.get('jobs')} at a time"
+                    if inv.get("wall_time_s") else "")
+            L.append(f"- {inv['what']} at commit {inv['commit'][:10]}{dirty}, {inv['date']}{took}")
+        L += ["", "| run | reference | quantity | criterion | measured | result |",
               "|---|---|---|---|---|---|"]
         for r in runs:
             for c in r["checks"]:
-                L.append(f"| {r['name']} | {r['reference']} | {c['quantity']} | {c['criterion']} "
+                q, crit = (str(v).replace("|", "\\|") for v in (c["quantity"], c["criterion"]))
+                L.append(f"| {r['name']} | {r['reference']} | {q} | {crit} "
                          f"| {fmt(c['measured'])} | {verdict(c)} |")
-        L += ["", "Run health (whole-run counts, README \"Run counters\"):", "",
-              "| run | fluid particles | steps | wall time [s] | Krylov failures | LU fallbacks "
-              "| lost | wall-guard moves | shift velocity limited | inner rows to interpolation |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+        L += ["", "Run health (whole-run counts, README \"Run counters\"; the commit each run "
+              "was made at):", "",
+              "| run | commit | fluid particles | time steps | wall time [s] | Krylov failures | "
+              "LU fallbacks | lost | wall-guard moves | shift velocity limited | inner rows to "
+              "interpolation |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in runs:
             s = r.get("summary")
             if not s:
                 extra = (f"{r.get('wall_time_s', 0):.0f}" if r.get("wall_time_s") else "")
-                L.append(f"| {r['name']} | — | — | {extra} | — | — | — | — | — | — |")
+                L.append(f"| {r['name']} | {str(r.get('commit', '—'))[:10]} | — | — | {extra} | "
+                         "— | — | — | — | — | — |")
                 continue
             c, sol = s["corrections"], s["solver"]
-            L.append(f"| {r['name']} | {s['n_fluid']} | {s['steps']} | {s['wall_time_s']:.0f} | "
+            commit = str(s.get("commit") or "—")[:10] + (" (dirty)" if s.get("dirty") else "")
+            # the summary's "steps" counts the solves, the t = 0 one included
+            L.append(f"| {r['name']} | {commit} | {s['n_fluid']} | {s['steps'] - 1} | "
+                     f"{s['wall_time_s']:.0f} | "
                      f"{sol['krylov_failures']} | {sol['direct_fallbacks']} | "
                      f"{fmt(s['time_stepping'].get('lost_particles'))} | "
                      f"{c.get('wall_guard_moves', 0)} | {c.get('shift_velocity_limited', 0)} | "
@@ -456,11 +523,29 @@ def render():
     return REPORT
 
 
+def save(path, level, runs, invocations):
+    """The level's results file: its runs in plan order and the invocations that made them."""
+    order = {s["name"]: k for k, s in enumerate(plan(level))}
+    runs = sorted(runs, key=lambda r: order.get(r["name"], len(order)))
+    write_json(path, {"level": level, "runs": runs, "invocations": invocations},
+               bench_provenance())
+
+
+def prune_figures(figdir, runs):
+    """Removes the level's figures that no run of its results file names."""
+    named = {os.path.normpath(os.path.join(DOCS, fn)) for r in runs for fn in r.get("figures", [])}
+    for fn in glob.glob(os.path.join(figdir, "*.png")):
+        if os.path.normpath(fn) not in named:
+            os.remove(fn)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--level", choices=LEVELS)
     ap.add_argument("--render", action="store_true", help="only re-render docs/validation.md")
+    ap.add_argument("--recheck", action="store_true", help="evaluate the level's stored runs "
+                    "again with this file's criteria (no run), then render")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", nargs="*", help="run only these run names (the rest of the "
                     "level's results are kept from its results file)")
@@ -478,41 +563,55 @@ def main(argv=None):
             print(f"{s['name']:<36} ~{s['minutes']:.1f} min  {s['case']} {' '.join(s.get('args', []))}")
         return 0
     path = os.path.join(RESULTS, f"validation_{a.level}.json")
+    old = {"runs": [], "invocations": []}
+    if os.path.exists(path):
+        with open(path) as f:
+            old = json.load(f)
+        old.setdefault("invocations", [])
+    prov = bench_provenance()
+    if a.recheck:
+        for r in old["runs"]:
+            r["checks"] = checks(r)
+            r["checks_evaluated_at"] = prov["commit"]
+        save(path, a.level, old["runs"], old["invocations"] + [
+            {"what": "recheck", "commit": prov["commit"], "dirty": prov["dirty"],
+             "date": prov["date"]}])
+        print(render())
+        return 0
     kept = []
     if a.only:
         unknown = set(a.only) - {s["name"] for s in specs}
         if unknown:
             ap.error(f"--only: no such run in level {a.level}: {', '.join(sorted(unknown))}")
-        if os.path.exists(path):
-            with open(path) as f:
-                kept = [r for r in json.load(f)["runs"] if r["name"] not in a.only]
+        kept = [r for r in old["runs"] if r["name"] not in a.only]
         specs = [s for s in specs if s["name"] in a.only]
     figdir = os.path.join(DOCS, "validation", a.level)
-    if not a.only:
-        for old in glob.glob(os.path.join(figdir, "*.png")):
-            os.remove(old)
     work = a.keep or tempfile.mkdtemp(prefix="validate_")
     os.makedirs(work, exist_ok=True)
     t0 = time.perf_counter()
     done = []
+    inv = {"what": "run " + (" ".join(a.only) if a.only else "all"), "commit": prov["commit"],
+           "dirty": prov["dirty"], "date": prov["date"], "jobs": a.jobs,
+           "command_line": prov["command_line"]}
+    invocations = (old["invocations"] if a.only else []) + [inv]
     try:
         with ThreadPoolExecutor(max_workers=a.jobs) as ex:
             futs = {ex.submit(one, s, work, figdir): s
                     for s in sorted(specs, key=lambda s: -s["minutes"])}
             for fut in as_completed(futs):
                 r = fut.result()
+                r["checks_evaluated_at"] = prov["commit"]
                 done.append(r)
                 res = ", ".join(f"{c['quantity'][:40]}: {fmt(c['measured'])} {verdict(c)}"
                                 for c in r["checks"])
                 print(f"[{time.perf_counter() - t0:7.0f} s] {r['name']}: {res}", flush=True)
+                inv["wall_time_s"] = round(time.perf_counter() - t0, 1)
+                save(path, a.level, kept + done, invocations)   # after every run
     finally:
         if not a.keep:
             shutil.rmtree(work, ignore_errors=True)
-    order = {s["name"]: k for k, s in enumerate(plan(a.level))}
-    runs = sorted(kept + done, key=lambda r: order.get(r["name"], len(order)))
-    prov = bench_provenance()
-    write_json(path, {"level": a.level, "jobs": a.jobs,
-                      "wall_time_s": round(time.perf_counter() - t0, 1), "runs": runs}, prov)
+    if not a.only:
+        prune_figures(figdir, done)
     print(render())
     failed_runs = [r["name"] for r in done if r.get("returncode") != 0]
     if failed_runs:

@@ -24,7 +24,8 @@ from .parallel import parent_gids
 from .particles import ParticleSet
 from .paths import GuardedFile, WriteError, agree, os_error_info
 
-FORMAT = "isph_petsc-checkpoint-1"
+# 2: /steps lost_particles per step (1: a running total), rescued solves keep PETSc's reason
+FORMAT = "isph_petsc-checkpoint-2"
 _ARRAYS = ("x", "kind", "vol", "gid", "u", "p", "rho", "normal", "face_normals", "offset",
            "free_surface")
 
@@ -95,9 +96,14 @@ def read(path, case_name):
     try:
         with h5py.File(path, "r") as f:
             m = dict(f["meta"].attrs)
-            if m.get("format") != FORMAT:
+            fmt = m.get("format")
+            if isinstance(fmt, str) and fmt.startswith("isph_petsc-checkpoint-") and fmt != FORMAT:
+                raise ConfigError(f"--restart {path!r} was written by another version of "
+                                  f"isph_petsc (format {fmt!r}; this one reads {FORMAT!r}): "
+                                  "run the case again from the start")
+            if fmt != FORMAT:
                 raise ConfigError(f"--restart {path!r} is not an isph_petsc checkpoint (format "
-                                  f"{m.get('format')!r}); give the FILE.checkpoint.h5 of a run")
+                                  f"{fmt!r}); give the FILE.checkpoint.h5 of a run")
             parts = {k: f["particles"][k][...] for k in f["particles"]}
             hist = {g: {k: f["history"][g][k][...] for k in f["history"][g]}
                     for g in f["history"]}

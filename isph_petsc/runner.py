@@ -295,7 +295,9 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         checkpoint_interval = scene.t_end / 10.0
     chk_path = ckpt.checkpoint_path(output)
     petsc_opts = " ".join(f"-{k} {v}".strip() for k, v in user_options().items())
-    prov = provenance(ranks=comm.getSize(), petsc_options=petsc_opts)
+    # rank 0's record for all (git and /proc read once, not on every rank after MPI started)
+    prov = decomp.bcast(provenance(ranks=comm.getSize(), petsc_options=petsc_opts)
+                        if root else None)
     meta = {"case": case.NAME, "version": __version__, "provenance": prov, "parameters": params,
             "numerics": dataclasses.asdict(scene.numerics),
             "petsc_options": petsc_opts, "ranks": comm.getSize(), **counts, "dx": scene.dx, "rho0": scene.rho0,
@@ -316,7 +318,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     lost = 0
     last_lost_warning = 0
     retried = []          # steps taken again with half the time step (--retry-half-dt)
-    initial_counters = {}  # the t = 0 solve's pressure-system counters
+    initial_counters = {}  # the t = 0 solve's counters (its pressure system's, its solve's)
 
     def check_options():
         # every PETSc option given must have been read by the first pressure solve (PC set-up
@@ -354,7 +356,9 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         if restart is None:
             stats = stepper.initial_solve()
             t = time.perf_counter()
-            initial_counters.update(system_counters(stepper.last_system, decomp))
+            initial_counters.update(system_counters(stepper.last_system, decomp),
+                                    krylov_failures=int(not stats.krylov_converged),
+                                    direct_fallbacks=int(stats.direct_fallback))
             record(0, 0.0, stats)
             writer.write_snapshot(0, 0.0, scene.particles,
                                   extra={"row_type": stepper.last_system.row_type})
@@ -372,6 +376,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             next_snap = float(saved["next_snapshot"]) if snap_dt > 0 else np.inf
             lost, last_lost_warning = int(saved["lost"]), int(saved["last_lost_warning"])
             initial_counters.update(json.loads(saved.get("initial_counters", "{}")))
+            retried[:] = json.loads(saved.get("retried", "[]"))
             stats_all[:], solve_rows[:], step_rows[:] = ckpt.replay(hist, writer, history,
                                                                     SolveStats)
             progress(f"restarted from {restart} at step {step}, t = {tnow:.6g} s", force=True)
@@ -386,7 +391,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                         "ranks": comm.getSize(), "parameters": params,
                         "petsc_options": meta["petsc_options"], "next_snapshot": next_snap,
                         "lost": lost, "last_lost_warning": last_lost_warning, "laws": laws,
-                        "initial_counters": initial_counters,
+                        "initial_counters": initial_counters, "retried": retried,
                         "checkpoint_interval": checkpoint_interval},
                        ckpt.columns(solve_rows, history, step_rows))
             writer.checkpoint = (chk_path, tnow)      # named when a later write fails

@@ -20,8 +20,9 @@ def pytest_collection_modifyitems(config, items):
     """The benchmark smoke tests (tests/bench) are slow by nature: outside the quick suite
     (scripts/test.sh --quick runs -m "not slow"); elsewhere a test says so with
     @pytest.mark.slow."""
+    bench = os.path.join(ROOT, "tests", "bench") + os.sep
     for item in items:
-        if os.sep + "bench" + os.sep in str(item.fspath):
+        if str(item.fspath).startswith(bench):
             item.add_marker(pytest.mark.slow)
 
 

@@ -54,6 +54,11 @@ def compare(tmp_path, args, H, dx):
     s2 = json.load(open(tmp_path / "two.summary.json"))
     assert (s1["ranks"], s2["ranks"]) == (1, 2)
     assert s2["decomposition"]["owned_per_rank"][0] > 0 < s2["decomposition"]["owned_per_rank"][1]
+    # the counters count owned particles and rows: 1 and 2 ranks count alike (the ghosts were
+    # counted on both of their ranks before); these short runs end before rounding could flip
+    # a particle's correction
+    assert s1["corrections"] == s2["corrections"]
+    assert s1["mls_evaluations"] == s2["mls_evaluations"]
     worst = {"position": 0.0, "velocity": 0.0, "pressure": 0.0, "probes": 0.0}
     with h5py.File(one) as f1, h5py.File(two) as f2:
         assert sorted(f1["snapshots"]) == sorted(f2["snapshots"])

@@ -4,6 +4,7 @@ holds the whole state, including the positions of the last neighbour search and 
 Newton warm start); a checkpoint written on 2 ranks restarts on 1 and one written on 1 restarts
 on 2, equal to the uninterrupted serial run to the bounds of test_parallel (solver rtol 1e-12);
 and bad restart files are refused with one clear message."""
+import json
 import os
 import signal
 import subprocess
@@ -75,6 +76,13 @@ def test_killed_run_restarts_bitwise(tmp_path, args):
             assert np.array_equal(a[k], b[k]), k   # bitwise; probe/solver/step histories too
     with h5py.File(rest) as f:
         assert f["meta"].attrs["restart_time"] == t
+    # the restarted run's summary counts the whole run, the part before the restart included
+    s_full = json.loads((tmp_path / "full.summary.json").read_text())
+    s_rest = json.loads((tmp_path / "rest.summary.json").read_text())
+    assert s_rest["corrections"] == s_full["corrections"]
+    assert s_rest["mls_evaluations"] == s_full["mls_evaluations"]
+    for k in ("solves", "all_converged", "krylov_failures", "direct_fallbacks"):
+        assert s_rest["solver"][k] == s_full["solver"][k], k
 
 
 @pytest.mark.slow
