@@ -567,6 +567,13 @@ def main(argv=None):
     if os.path.exists(path):
         with open(path) as f:
             old = json.load(f)
+        if "invocations" not in old and "provenance" in old:
+            # a results file of the first bench/validate.py: its one run of the whole level
+            p0 = old["provenance"]
+            old["invocations"] = [{"what": "run all", "commit": p0["commit"],
+                                   "dirty": p0.get("dirty"), "date": p0["date"],
+                                   "jobs": old.get("jobs"), "wall_time_s": old.get("wall_time_s"),
+                                   "command_line": p0.get("command_line")}]
         old.setdefault("invocations", [])
     prov = bench_provenance()
     if a.recheck:
