@@ -96,22 +96,6 @@ def stamp(fig, prov=None):
              ha="right", va="bottom", fontsize=6, color="0.5")
 
 
-def stamp_png(path, prov):
-    """The footer of ``stamp`` added to a PNG made elsewhere (e.g. by ``isph-petsc plot``),
-    pixel for pixel otherwise. Without pyplot (a Figure on its own Agg canvas), so that
-    benchmark threads may call it at the same time."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.image import imread
-    img = imread(path)
-    h, w = img.shape[:2]
-    fig = Figure(figsize=(w / 100.0, h / 100.0), dpi=100)
-    FigureCanvasAgg(fig)
-    fig.figimage(img, 0, 0)
-    stamp(fig, prov)
-    fig.savefig(path, dpi=100)
-
-
 def write_results(out, stem, data, md):
     prov = bench_provenance()
     write_json(os.path.join(out, stem + ".json"), data, prov)

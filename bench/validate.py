@@ -53,8 +53,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_io import (ROOT, bench_provenance, run_isph, stamp, stamp_png,  # noqa: E402
-                        write_json)
+from results_io import ROOT, bench_provenance, run_isph, stamp, write_json  # noqa: E402
 
 sys.path.insert(0, ROOT)
 from isph_petsc import refdata  # noqa: E402
@@ -375,8 +374,7 @@ def figures(spec, rec, h5, hist, figdir):
             src = os.path.join(tmp, spec["name"] + suffix)
             if os.path.exists(src):
                 dst = os.path.join(figdir, name + suffix)
-                shutil.move(src, dst)
-                stamp_png(dst, run_stamp(rec))
+                shutil.move(src, dst)          # footed with the run's commit by the plot
                 got.append(os.path.relpath(dst, DOCS))
         return got
     finally:

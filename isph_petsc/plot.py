@@ -8,6 +8,21 @@ import numpy as np
 from .config import ConfigError
 
 
+def save_figure(fig, fn, f):
+    """Saves ``fig`` to ``fn`` with a footer naming the run it shows: the commit (and a dirty
+    tree) and date from the output file's /meta provenance, so a figure names its source."""
+    try:
+        prov = json.loads(f["meta"].attrs.get("provenance", "{}"))
+    except (TypeError, ValueError):
+        prov = {}
+    if prov:
+        dirty = " (dirty)" if prov.get("dirty") else ""
+        fig.text(0.995, 0.003, f"isph_petsc {str(prov.get('commit', 'unknown'))[:10]}{dirty} "
+                 f"{str(prov.get('date', ''))[:10]}", ha="right", va="bottom", fontsize=6,
+                 color="0.5")
+    fig.savefig(fn, dpi=130)
+
+
 def plot_file(path, out_dir=None):
     """Writes figures for the HDF5 output ``path`` and returns their paths: the particles of the
     last snapshot coloured by pressure, the pressure against depth with the analytic line when
@@ -45,7 +60,7 @@ def plot_file(path, out_dir=None):
         ax.legend(loc="upper right", fontsize=7, markerscale=3)
         fn = os.path.join(out_dir, f"{stem}_pressure.png")
         fig.tight_layout()
-        fig.savefig(fn, dpi=130)
+        save_figure(fig, fn, f)
         plt.close(fig)
         files.append(fn)
         if case == "still_water":
@@ -65,7 +80,7 @@ def plot_file(path, out_dir=None):
             fig.suptitle("still water: hydrostatic pressure")
             fig.tight_layout()
             fn = os.path.join(out_dir, f"{stem}_profile.png")
-            fig.savefig(fn, dpi=130)
+            save_figure(fig, fn, f)
             plt.close(fig)
             files.append(fn)
         pr = f["probes"]
@@ -88,7 +103,7 @@ def plot_file(path, out_dir=None):
             ax.legend()
             fn = os.path.join(out_dir, f"{stem}_probes.png")
             fig.tight_layout()
-            fig.savefig(fn, dpi=130)
+            save_figure(fig, fn, f)
             plt.close(fig)
             files.append(fn)
     return files
@@ -126,7 +141,7 @@ def _snapshot_panels(f, rho0, g, depth, out_dir, stem, plt, title, n_panels=6, c
     fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.8, label="p / (rho g h)")
     fig.suptitle(title)
     fn = os.path.join(out_dir, f"{stem}_snapshots.png")
-    fig.savefig(fn, dpi=130)
+    save_figure(fig, fn, f)
     plt.close(fig)
     return [fn]
 
@@ -162,7 +177,7 @@ def _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt):
     ax.set_title(f"dam break ({preset}): wall pressure, {info.get('resolution', '')}")
     fig.tight_layout()
     fn = os.path.join(out_dir, f"{stem}_pressure_probe.png")
-    fig.savefig(fn, dpi=130)
+    save_figure(fig, fn, f)
     plt.close(fig)
     files.append(fn)
     # surge front and residual column (Martin & Moyce scaling)
@@ -188,7 +203,7 @@ def _dam_break_figures(f, meta, info, rho0, g, out_dir, stem, plt):
     fig.suptitle(f"dam break ({preset}): surge front and column height")
     fig.tight_layout()
     fn = os.path.join(out_dir, f"{stem}_front.png")
-    fig.savefig(fn, dpi=130)
+    save_figure(fig, fn, f)
     plt.close(fig)
     files.append(fn)
     files += _snapshot_panels(f, rho0, g, h, out_dir, stem, plt, f"dam break ({preset}): pressure")
@@ -260,7 +275,7 @@ def _sloshing_figures(f, info, rho0, g, out_dir, stem, plt):
     axes[-1, 0].set_xlabel("t [s]  (grey lines: forcing periods)" if gauge else "t [s]")
     fig.tight_layout()
     fn = os.path.join(out_dir, f"{stem}_sloshing.png")
-    fig.savefig(fn, dpi=130)
+    save_figure(fig, fn, f)
     plt.close(fig)
     files = [fn]
     files += _snapshot_panels(f, rho0, g, d, out_dir, stem, plt, f"sloshing ({preset}): pressure",

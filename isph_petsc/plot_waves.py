@@ -6,6 +6,8 @@ import os
 
 import numpy as np
 
+from .plot import save_figure
+
 
 def solitary_figures(f, info, rho0, g, out_dir, stem, plt):
     from .cases.solitary_wave import GRILLI_T_START
@@ -48,7 +50,7 @@ def solitary_figures(f, info, rho0, g, out_dir, stem, plt):
         fig.suptitle(f"solitary wave a/d = {a / d:.2f}, ny = {info.get('ny')}", fontsize=10)
         fig.tight_layout()
         fn = os.path.join(out_dir, f"{stem}_gauges.png")
-        fig.savefig(fn, dpi=130)
+        save_figure(fig, fn, f)
         plt.close(fig)
         files.append(fn)
     else:
@@ -89,7 +91,7 @@ def solitary_figures(f, info, rho0, g, out_dir, stem, plt):
         axes[-1].set_xlabel("t sqrt(g/h0)")
         fig.tight_layout()
         fn = os.path.join(out_dir, f"{stem}_gauges.png")
-        fig.savefig(fn, dpi=130)
+        save_figure(fig, fn, f)
         plt.close(fig)
         files.append(fn)
     return files
