@@ -92,7 +92,6 @@ class PressureSolver:
         self.cold_start = opts.getBool("isph_cold_start", False)
         self.reuse_pc = max(1, opts.getInt("isph_reuse_pc", 1))
         self._pc_age = 0
-        self.fallbacks = 0
         self._lu = None
 
     def _make_ksp(self):
@@ -168,7 +167,6 @@ class PressureSolver:
             first = stats.reason_name
             sol, ok = self._direct_solve(A, b, x, r)
             if ok:
-                self.fallbacks += 1
                 stats.direct_fallback = 1
                 stats.reason_name = f"DIRECT_LU_AFTER_{first}"
                 stats.true_residual_norm = float(r.norm())

@@ -495,11 +495,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     # solve the direct LU rescued is a Krylov failure: all_converged means every Krylov solve
     failed = [r["step"] for r, s in zip(solve_rows, stats_all) if not s.krylov_converged]
     rescued = [r["step"] for r, s in zip(solve_rows, stats_all) if s.direct_fallback]
-    mls_total = {v: 0 for v in SYSTEM_COUNTERS.values() if v is not None}
-    for r in [initial_counters] + step_rows:
-        for k, v in SYSTEM_COUNTERS.items():
-            if v is not None:
-                mls_total[v] += int(r.get(k, 0))
+    corrections = correction_summary(step_rows, initial_counters)
     summary = {
         "case": case.NAME, "version": __version__, "provenance": prov, "parameters": params,
         "numerics": dataclasses.asdict(scene.numerics),
@@ -518,8 +514,9 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                    "nnz_per_row": stats_all[-1].nnz / stats_all[-1].n_rows,
                    "petsc_options": meta["petsc_options"]},
         # the whole run's: every solve's evaluations and row replacements, t = 0 included
-        "mls_evaluations": mls_total,
-        "corrections": correction_summary(step_rows, initial_counters),
+        "mls_evaluations": {v: corrections["total"][k] + int(initial_counters.get(k, 0))
+                            for k, v in SYSTEM_COUNTERS.items() if v is not None},
+        "corrections": corrections,
         "info": scene.info,
         "metrics": metrics,
         "output": os.path.abspath(output),
@@ -533,7 +530,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             "density_error_rms_mean": float(de.mean()),
             "density_error_rms_max": float(de.max()),
             "density_error_max": float(max(r["density_error_max"] for r in step_rows)),
-            "wall_guard_moves": int(sum(r.get("wall_guard_moves", 0) for r in step_rows)),
+            "wall_guard_moves": corrections["total"]["wall_guard_moves"],
             "lost_particles": lost,
             "u_max": float(max(r["u_max"] for r in step_rows)),
             "retry_half_dt": retry_half_dt, "retries": len(retried),
