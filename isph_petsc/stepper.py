@@ -502,11 +502,11 @@ class Stepper:
         ss = dec.allsum(float(np.sum(f * f)))
         info["density_error_rms"] = float(np.sqrt(ss / n_in)) if n_in else 0.0
         info["density_error_max"] = float(dec.allmax(float(np.abs(f).max()) if f.size else 0.0))
-        if dec.size > 1:      # counts of this step's corrections, over the ranks (owned only)
-            for k in ("uncorrected_gradients", "wall_guard_moves", "shift_capped",
-                      "shift_velocity_limited"):
-                if k in info:
-                    info[k] = int(dec.allsum(info[k]))
+        if dec.size > 1:      # this step's correction counts (owned only) over the ranks, at once
+            keys = [k for k in ("uncorrected_gradients", "wall_guard_moves", "shift_capped",
+                                "shift_velocity_limited") if k in info]
+            tot = dec.allsum(np.array([info[k] for k in keys], np.int64))
+            info.update({k: int(v) for k, v in zip(keys, tot)})
         # a particle this step's correction or shift threw outside the widened domain: the
         # step is reported (check_finite reduces bad_stage over the ranks) and a retry with
         # --retry-half-dt takes this step again, not the next one
