@@ -50,8 +50,10 @@ def test_wave_maker_invariants(tmp_path):
     # its figures (plot_waves): the gauges against the solitary-wave theory, and the snapshots
     q = run_cli(["plot", str(out), "--out", str(tmp_path / "fig")])
     assert q.returncode == 0, q.stderr
+    from matplotlib.image import imread
     for suffix in ("_gauges.png", "_snapshots.png"):
-        assert (tmp_path / "fig" / f"sw{suffix}").stat().st_size > 10000, suffix
+        img = imread(tmp_path / "fig" / f"sw{suffix}")        # a readable, non-blank image
+        assert img.ndim == 3 and img.shape[0] > 100 and img[..., :3].std() > 0, suffix
 
 
 @pytest.mark.slow

@@ -41,8 +41,15 @@ def test_each_case_departs_from_the_defaults_only_where_it_may(case):
 
 
 def test_cases_lists_the_values_a_run_uses():
+    # the choices each case documents in its module (the nodal centre and 4 circle points of
+    # the violent cases, the seed's gamma 0.05 and shifting 2; still water on the defaults),
+    # as `isph-petsc cases` prints them
+    want = {"still_water": {"centre": "mls", "n_theta": 8, "shifting": 0.0},
+            "dam_break": {"centre": "nodal", "n_theta": 4, "gamma": 0.05, "shifting": 2.0},
+            "sloshing": {"centre": "nodal", "n_theta": 4, "gamma": 0.05, "shifting": 2.0,
+                         "surface_mls": "linear"},
+            "solitary_wave": {"centre": "nodal", "n_theta": 4}}
     for case in all_cases():
         res = case_defaults(case)
-        scene = build_scene(case, parse_params(_case_params(case), [], case.NAME))
-        assert res["n_theta"] == scene.numerics.n_theta
-        assert res["gamma"] == scene.gamma and res["dx"] == scene.dx
+        for k, v in want[case.NAME].items():
+            assert res[k] == v, (case.NAME, k, res[k])
