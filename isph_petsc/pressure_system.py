@@ -13,7 +13,7 @@ from .config import NUMERICS_DEFAULTS
 from .kernels import rankine
 from .kernels.graph import blocks_without_dirichlet, particle_components
 from .kernels.mls import MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD
-from .kernels.neighbors import nearest_mean_distance, neighbor_csr
+from .kernels.neighbours import nearest_mean_distance, neighbour_csr
 from .kernels.sph import KERNEL_IDS, SUPPORT
 from .kernels.walls import dummy_values, neumann_rhs
 from .particles import DUMMY, FLUID, WALL
@@ -83,7 +83,7 @@ class PressureSystem:
 
 def neighbours(ps, numerics, dx):
     """CSR neighbour lists within the pressure stencil radius R_i + 2h."""
-    return neighbor_csr(ps.x, numerics.stencil_radius(dx))
+    return neighbour_csr(ps.x, numerics.stencil_radius(dx))
 
 
 def classify_rows(ps, nbr, h, waterline_dirichlet=False):

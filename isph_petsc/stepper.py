@@ -27,14 +27,14 @@ from .kernels.free_surface import near_surface
 from .kernels import rankine
 from .kernels.gradients import (MIN_CORRECTION_DET, corrected_gradient, mls_gradient,
                                 summation_density, viscous_acceleration)
-from .kernels.neighbors import count_outside
+from .kernels.neighbours import count_outside
 from .kernels.probes import fluid_components
 from .kernels.walls import free_slip_velocity
 from .kernels.shifting import shifting_displacement, velocity_change_of_shift, wall_guard
 from .kernels.sph import KERNEL_IDS
 from .parallel import Decomposition, largest_component
 from .particles import DUMMY, FLUID, WALL
-from .kernels.neighbors import neighbor_csr
+from .kernels.neighbours import neighbour_csr
 from .pressure_system import assemble_pressure_system, pressure_of_particles
 
 
@@ -183,7 +183,7 @@ class Stepper:
         """Neighbour lists at x (default: the current positions), remembered with those
         positions (a checkpoint stores them, so a restarted step sees the same lists)."""
         self.nbr_x = (ps.x if x is None else x).copy()
-        return neighbor_csr(self.nbr_x, self.scene.numerics.stencil_radius(self.scene.dx))
+        return neighbour_csr(self.nbr_x, self.scene.numerics.stencil_radius(self.scene.dx))
 
     def resume(self, x_lists):
         """State after a restart: the lists of the interrupted step (at x_lists) and a warm

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from .mls import ORDER_LINEAR, ORDER_SHEPARD, mls_point, mls_weights, prepare_candidates
-from .neighbors import insert_smallest
+from .neighbours import insert_smallest
 from .sph import kernel_value
 
 NONE = 0

@@ -3,7 +3,7 @@ import numpy as np
 
 from isph_petsc.kernels.gradients import (corrected_gradient, mls_gradient, summation_density,
                                           viscous_acceleration)
-from isph_petsc.kernels.neighbors import neighbor_csr
+from isph_petsc.kernels.neighbours import neighbour_csr
 from isph_petsc.kernels.shifting import velocity_change_of_shift
 
 DX = 0.1
@@ -18,7 +18,7 @@ def cloud(n=14, jitter=0.2, seed=2, half=False):
     if half:                     # a free surface at y = 0.65: truncated supports on top
         x = x[x[:, 1] < 0.65]
     vol = np.full(len(x), DX * DX)
-    nbr = neighbor_csr(x, 3.3 * DX)
+    nbr = neighbour_csr(x, 3.3 * DX)
     inner = np.all((x > 3 * DX) & (x < (n - 4) * DX), axis=1)
     return x, vol, nbr, inner
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from isph_petsc.kernels.neighbors import nearest_mean_distance, neighbor_csr
+from isph_petsc.kernels.neighbours import nearest_mean_distance, neighbour_csr
 from isph_petsc.kernels.sph import CUBIC_SPLINE, WENDLAND_C2, kernel_gradients, kernel_values
 
 
@@ -42,7 +42,7 @@ def test_neighbour_lists_match_brute_force(n, spread):
     x = rng.uniform(0, spread, size=(n, 2))
     x[: n // 3] = np.round(x[: n // 3] * 10) / 10    # lattice points: exact distance ties
     radius = 0.1 * np.sqrt(spread)
-    indptr, idx = neighbor_csr(x, radius)
+    indptr, idx = neighbour_csr(x, radius)
     ref = brute_force(x, radius)
     for i in range(n):
         row = idx[indptr[i]:indptr[i + 1]]
@@ -53,7 +53,7 @@ def test_neighbour_lists_match_brute_force(n, spread):
 def test_nearest_mean_distance():
     rng = np.random.default_rng(1)
     x = rng.uniform(0, 1, size=(150, 2))
-    indptr, idx = neighbor_csr(x, 0.3)
+    indptr, idx = neighbour_csr(x, 0.3)
     out = np.zeros(len(x))
     nearest_mean_distance(x, indptr, idx, 6, out)
     for i in range(len(x)):

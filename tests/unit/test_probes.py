@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from isph_petsc.kernels.neighbors import neighbor_csr
+from isph_petsc.kernels.neighbours import neighbour_csr
 from isph_petsc.kernels.probes import surface_height
 from isph_petsc.kernels.sph import KERNEL_IDS
 from isph_petsc.motion import Sway
@@ -41,7 +41,7 @@ def context(x, dx=DX, time=0.0, kernel="cubic", h_factor=1.3):
     ps = ParticleSet(x=x, kind=np.full(n, FLUID, np.int8), vol=np.full(n, dx * dx),
                      gid=np.arange(n))
     h = h_factor * dx
-    return ProbeContext(ps, neighbor_csr(ps.x, 2 * h), h, KERNEL_IDS[kernel], dx, time)
+    return ProbeContext(ps, neighbour_csr(ps.x, 2 * h), h, KERNEL_IDS[kernel], dx, time)
 
 
 GAUGES = np.linspace(10 * DX, 30 * DX, 41)      # away from the block's sides (> 2h)

@@ -1,6 +1,6 @@
 """Cell-list neighbour search producing CSR neighbour lists.
 
-``neighbor_csr(x, radius)`` returns ``(indptr, indices)`` such that ``indices[indptr[i]:indptr[i+1]]``
+``neighbour_csr(x, radius)`` returns ``(indptr, indices)`` such that ``indices[indptr[i]:indptr[i+1]]``
 are the particles j != i with |x_i - x_j| < radius, in cell order. Cost O(n) for a bounded
 number of particles per cell; two passes (count, fill) so the output is allocated exactly once.
 """
@@ -71,7 +71,7 @@ def _sweep(x, radius, nx, ny, start, order, cid, indptr, indices, fill):
 
 
 @njit(cache=True)
-def neighbor_csr(x, radius):
+def neighbour_csr(x, radius):
     """CSR lists of all j != i with |x_i - x_j| < radius (x: (n, 2) float array, radius > 0)."""
     n = x.shape[0]
     indptr = np.zeros(n + 1, np.int64)
