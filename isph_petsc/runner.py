@@ -196,24 +196,6 @@ def _fmt_eta(seconds):
     return f"{m}m{s:02d}s" if m else f"{s}s"
 
 
-# why a stage leaves a non-finite value, and what to try (failure messages name the stage)
-LIKELY_CAUSE = {
-    "viscosity": "two particles (nearly) on top of each other, or --nu too large for dt",
-    "predict": "the velocity was already infinite after the previous step, or a wall law "
-               "returned a non-finite velocity",
-    "runaway": "a fluid particle was predicted to move outside the domain widened by its own "
-               "size in one step: the velocities of the previous step had run away",
-    "pressure": "a non-finite source term (velocities of the previous step) or an empty or "
-                "singular row in the pressure matrix",
-    "correct": "a pressure gradient over a degenerate neighbourhood (a particle thrown out of "
-               "the fluid, or a collapsed pair) or a time step too large for the flow",
-    "wall_guard": "a particle pushed back from a wall with a non-finite velocity",
-    "shift": "the shifting displacement of a particle with a degenerate neighbourhood",
-    "thrown": "a pressure gradient or shift over a degenerate neighbourhood threw a fluid "
-              "particle outside the domain widened by its own size in this step",
-}
-
-
 # a close pair of particles (0.5 dx) can start a pressure oscillation that grows by a factor of
 # about 3 per step, whatever dt is (still water with 30 % jitter: the same blow-up after 113-138
 # steps at dt = 0.5-2.5 ms); shifting separates the pair and the run completes
@@ -222,10 +204,10 @@ SHIFTING_HINT = (" Particle shifting is off: in a disordered or clumped particle
                  "whatever the time step.")
 
 
-def check_finite(stepper, decomp, step, tnow, dt, limit):
+def check_finite(stepper, decomp, step, tnow, dt, limit, shifting):
     """Raises SimulationError naming the first stage (over all ranks) that left a non-finite
     value in this step (collective)."""
-    order = list(LIKELY_CAUSE)
+    order = list(stepper.causes)
     local = order.index(stepper.bad_stage) if stepper.bad_stage in order else len(order)
     first = int(decomp.allmin(local))
     if first < len(order):
@@ -235,9 +217,9 @@ def check_finite(stepper, decomp, step, tnow, dt, limit):
                 }.get(stage, f"non-finite values after the '{stage}' stage")
         raise SimulationError(
             f"the flow blew up at step {step}, t = {tnow:.6g} s: {what}; dt was {dt:.3g} s "
-            f"({limit}). Likely cause: {LIKELY_CAUSE[stage]}. "
+            f"({limit}). Likely cause: {stepper.causes[stage]}. "
             "Try a smaller --courant or --dt, or --retry-half-dt N to retry such a step with "
-            "half the time step." + SHIFTING_HINT * (stepper.scene.shifting == 0.0))
+            "half the time step." + SHIFTING_HINT * (shifting == 0.0))
 
 
 def run(case, params, output, summary_path=None, quiet=False, comm=None, restart=None,
@@ -284,13 +266,12 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     decomp = Decomposition(comm if comm.getSize() > 1 else None,
                            width=scene.numerics.stencil_radius(scene.dx) * (1.0 + 1e-9))
     carry = {"x_start": x_start} if x_lists is None else {"x_start": x_start, "x_lists": x_lists}
-    scene.particles, carry = decomp.distribute(scene.particles, carry)
+    local, carry = decomp.distribute(scene.particles, carry)
     timer.add("build", time.perf_counter() - t)
-    ps = scene.particles
     log = (lambda m: print(m, file=sys.stderr)) if root else (lambda m: None)
     solver = PressureSolver(comm, log=log)
-    stepper = Stepper(scene, solver, timer, decomp=decomp)
-    stepper.x_wall0 = carry["x_start"]
+    stepper = Stepper(scene, solver, timer, decomp=decomp, particles=local,
+                      x_wall0=carry["x_start"])
     if checkpoint_interval is None:
         checkpoint_interval = scene.t_end / 10.0
     chk_path = ckpt.checkpoint_path(output)
@@ -360,7 +341,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                                     krylov_failures=int(not stats.krylov_converged),
                                     direct_fallbacks=int(stats.direct_fallback))
             record(0, 0.0, stats)
-            writer.write_snapshot(0, 0.0, scene.particles,
+            writer.write_snapshot(0, 0.0, stepper.particles,
                                   extra={"row_type": stepper.last_system.row_type})
             writer.flush()
             timer.add("output", time.perf_counter() - t)
@@ -386,7 +367,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             t = time.perf_counter()
             laws = [law.warm_state() if hasattr(law, "warm_state") else None
                     for _, law in (scene.wall_motion or ())]
-            ckpt.write(chk_path, decomp, scene.particles, stepper.nbr_x,
+            ckpt.write(chk_path, decomp, stepper.particles, stepper.nbr_x,
                        {"case": case.NAME, "version": __version__, "time": tnow, "step": step,
                         "ranks": comm.getSize(), "parameters": params,
                         "petsc_options": meta["petsc_options"], "next_snapshot": next_snap,
@@ -399,8 +380,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
         loop0 = time.perf_counter()
         dt_gravity = gravity_dt(scene)
         while tnow < scene.t_end * (1.0 - 1e-12):
-            ps = scene.particles
-            dt, limit = time_step(scene, ps, stepper.fluid, decomp)
+            dt, limit = time_step(scene, stepper.particles, stepper.fluid, decomp)
             if tnow + dt > scene.t_end:
                 dt = scene.t_end - tnow
             saved = stepper.save_state() if retry_half_dt else None
@@ -408,7 +388,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             while True:
                 try:
                     stats = stepper.advance(dt, step + 1, tnow)
-                    check_finite(stepper, decomp, step + 1, tnow + dt, dt, limit)
+                    check_finite(stepper, decomp, step + 1, tnow + dt, dt, limit, scene.shifting)
                     break
                 except (SimulationError, PressureSolveError) as e:
                     if halvings >= retry_half_dt:
@@ -425,7 +405,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                         f"with dt = {dt:.3g} s")
             step += 1
             tnow += dt
-            ps = scene.particles
+            ps = stepper.particles
             fl = stepper.fluid
             if dt < DT_COLLAPSE * dt_gravity and tnow < scene.t_end * (1 - 1e-12):
                 umax_now = fluid_speed_max(ps, fl, decomp)
@@ -435,19 +415,15 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
                     f"{umax_now:.3g} m/s (a runaway particle). Try the fixed step (--dt or the "
                     "case's fixed-step option) or a larger --courant.")
             t = time.perf_counter()
-            n_out = 0
-            if scene.domain is not None:
-                n_out = stepper.drop_fluid_outside(scene.domain)
-                if n_out:
-                    if root and (lost == 0 or step - last_lost_warning >= 200):
-                        print(f"warning: step {step}: {n_out} fluid particle(s) left the domain "
-                              f"{tuple(round(v, 4) for v in scene.domain)} and were removed "
-                              f"({lost + n_out} so far; the volume probe shows the loss)",
-                              file=sys.stderr)
-                        last_lost_warning = step
-                    lost += n_out
-                    ps = scene.particles
-                    fl = stepper.fluid
+            n_out = stepper.step_info.get("lost_particles", 0)
+            if n_out:
+                if root and (lost == 0 or step - last_lost_warning >= 200):
+                    print(f"warning: step {step}: {n_out} fluid particle(s) left the domain "
+                          f"{tuple(round(v, 4) for v in scene.domain)} and were removed "
+                          f"({lost + n_out} so far; the volume probe shows the loss)",
+                          file=sys.stderr)
+                    last_lost_warning = step
+                lost += n_out
             umax = fluid_speed_max(ps, fl, decomp)
             n_fs = int(np.count_nonzero(ps.free_surface[: ps.n_owned] & fl[: ps.n_owned]))
             # every counter in every row (0 where its stage did not run), this step's own
@@ -484,7 +460,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
             e.checkpoint, e.partial = writer.checkpoint, writer.partial
         writer.close(f"failed: {e}")
         raise
-    ps = scene.particles
+    ps = stepper.particles
     hist = {k: np.asarray(v) for k, v in history.items()}
     # the case's metrics see the whole flow: on rank 0, from the particles gathered by gid
     whole = decomp.gather_particles(ps)

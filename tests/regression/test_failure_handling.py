@@ -18,7 +18,7 @@ from conftest import ROOT
 DRIVER = """
 import os, sys
 import numpy as np
-import isph_petsc.stepper as st
+import isph_petsc.stages.projection as st
 orig = st.corrected_gradient
 first, count = int(os.environ["NAN_AT_CALL"]), int(os.environ["NAN_CALLS"])
 value = float(os.environ.get("POISON", "nan"))

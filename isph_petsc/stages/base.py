@@ -1,0 +1,111 @@
+"""What a stage is, and the data one step hands from stage to stage.
+
+A stage is one named piece of the projection step. It declares, as class attributes:
+
+  name          what it is timed and reported under (``/meta`` stages, ``stage_times_s``)
+  applies       classmethod(scene, stepper) -> bool: whether the scene needs it at all (a stage
+                a scene does not need is not in its list, not skipped at run time)
+  needs         the per-particle fields whose ghost copies it reads: the stepper refreshes
+                those of them that an earlier stage changed, just before it runs
+  writes        the per-particle fields it changes: marked stale on the ghosts, and checked
+                for non-finite values after it ran (wall and dummy entries are finite by
+                construction, so a NaN or Inf found is the fluid's)
+  likely_cause  what a non-finite value after it usually means, and what to try: the failure
+                message names the first stage (in list order, over all ranks) that left one
+  failures      further failure names it may report, with their causes (e.g. predict's
+                "runaway")
+
+and implements ``run(step)`` (True ends the step early, on every rank together) and, when it
+has any, ``diagnostics(step) -> dict``: per-step figures (counts of corrections made, a change
+of energy) that go into the step's row of /steps.
+
+Field names: x, u, p, free_surface (the particle set), rho_star (the stepper's state), and the
+step's own work arrays in ``Step.arrays`` (ustar, wall_vel, near, ustar_src, ...).
+"""
+import time
+
+import numpy as np
+
+PARTICLE_FIELDS = ("x", "u", "p", "free_surface")
+
+
+class Stage:
+    """One named piece of the step (see the module docstring for what a stage declares)."""
+    name = ""
+    needs = ()
+    writes = ()
+    likely_cause = ""
+    failures = {}
+    timed_by_itself = False        # a stage that books its own sub-stage timings
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        """Whether ``scene`` needs this stage (the same answer on every rank)."""
+        return True
+
+    @classmethod
+    def timing_names(cls):
+        """The names its time is booked under (a stage with sub-stages lists them)."""
+        return (cls.name,)
+
+    def run(self, step):
+        """Does the stage's work on ``step``; True ends the step here (collective)."""
+        raise NotImplementedError
+
+    def diagnostics(self, step):
+        """Per-step figures of this stage for /steps (default none)."""
+        return {}
+
+
+class Step:
+    """One step's data, handed from stage to stage: the stepper (its scene, state, decomposition,
+    solver and timer), the step's dt [s], number and start time [s], its work arrays and its
+    /steps entries ``info``."""
+
+    def __init__(self, stepper, dt, number, time_now, where=""):
+        self.stepper = stepper
+        self.scene = stepper.scene
+        self.state = stepper.state
+        self.decomp = stepper.decomp
+        self.dt = dt
+        self.number = number
+        self.time = time_now
+        self.where = where            # "at step N, t = T s, " for the solver's messages
+        self.arrays = {}
+        self.info = {}
+        self.counts = {}              # this rank's counts of owned particles, summed at the end
+        self.refreshed = set()        # fields a stage refreshed on the ghosts while it ran
+
+    def count(self, name, value):
+        """Adds a count of this rank's owned particles (summed over the ranks for /steps)."""
+        self.counts[name] = self.counts.get(name, 0) + int(value)
+
+    @property
+    def particles(self):
+        """The current local particle set (owned first, then ghosts)."""
+        return self.state.particles
+
+    def field(self, name):
+        """The per-particle array called ``name`` (see the module docstring)."""
+        if name in PARTICLE_FIELDS:
+            return getattr(self.state.particles, name)
+        if name == "rho_star":
+            return self.state.rho_star
+        return self.arrays[name]
+
+    def timed(self, name, t0):
+        """Books the time since ``t0`` under ``name``; returns the time now."""
+        t1 = time.perf_counter()
+        self.stepper.timer.add(name, t1 - t0)
+        return t1
+
+    def halo(self, *names):
+        """Refreshes the ghost copies of the named fields now (collective)."""
+        self.stepper.refresh(names, self)
+
+    def check(self, stage_name, names):
+        """Remembers ``stage_name`` as the step's failure if it is the first to leave a
+        non-finite value in the named fields."""
+        state = self.state
+        if state.bad_stage is None and not all(np.isfinite(self.field(n)).all() for n in names):
+            state.bad_stage = stage_name

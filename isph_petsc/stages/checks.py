@@ -1,0 +1,54 @@
+"""The stages at the end of a step: the check that no particle was thrown out of the domain,
+the case's probes and the removal of fluid that left the domain."""
+import numpy as np
+
+from ..kernels.neighbours import count_outside
+from ..particles import FLUID
+from .base import PARTICLE_FIELDS, Stage
+
+
+class DomainCheck(Stage):
+    """A fluid particle outside the domain widened by its own size at the end of the step has
+    been thrown there by this step's correction or shift: the step is reported (and retried
+    with --retry-half-dt), not the next one."""
+    name = "domain_check"
+    needs = ("x",)
+    likely_cause = "a non-finite position"
+    failures = {"thrown": "a pressure gradient or shift over a degenerate neighbourhood threw a "
+                          "fluid particle outside the domain widened by its own size in this "
+                          "step"}
+
+    def run(self, step):
+        ps, st = step.particles, step.state
+        if st.bad_stage is None and count_outside(ps.x, ps.kind, FLUID,
+                                                  *step.stepper.runaway_box):
+            st.bad_stage = "thrown"
+
+
+class Probes(Stage):
+    """The case's probes (scene.probes, /probes/<name>), sampled on the step's final state."""
+    name = "probes"
+    needs = PARTICLE_FIELDS
+    likely_cause = "a probe of a non-finite field"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        return bool(scene.probes)
+
+    def run(self, step):
+        step.stepper.sample_probes(step.time + step.dt)
+
+
+class RemoveLost(Stage):
+    """Removes fluid particles that left the scene's domain (spray thrown over a wall); their
+    number is the step's lost_particles (the volume probe shows the loss). Only for scenes
+    with a domain."""
+    name = "remove_lost"
+    likely_cause = "a non-finite position"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        return scene.domain is not None
+
+    def run(self, step):
+        step.info["lost_particles"] = step.stepper.drop_fluid_outside(step.scene.domain)

@@ -1,0 +1,108 @@
+"""The stages that move particles before the pressure solve: viscosity, predict, the walls'
+motion and, on several ranks, the migration of particles to their new owners."""
+import numpy as np
+
+from ..kernels.gradients import viscous_acceleration
+from ..kernels.neighbours import count_outside
+from ..particles import DUMMY, FLUID
+from .base import Stage
+
+
+class Viscosity(Stage):
+    """nu lap u^n in Morris form at r^n, added to the fluid's acceleration (the previous step's
+    neighbour lists, built at r*_{n-1}, within a skin of R_i of r^n)."""
+    name = "viscosity"
+    needs = ("u",)
+    writes = ("visc",)
+    likely_cause = "two particles (nearly) on top of each other, or --nu too large for dt"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        return scene.nu > 0.0
+
+    def run(self, step):
+        ps, st = step.particles, step.state
+        fluid = st.fluid
+        visc = np.zeros((len(ps), 2))
+        viscous_acceleration(ps.x, ps.vol, ps.u, fluid, st.nbr[0], st.nbr[1], step.stepper.h,
+                             step.stepper.kernel, step.scene.nu, visc)
+        step.arrays["acc"][fluid] += visc[fluid]
+        step.arrays["visc"] = visc
+
+
+class Predict(Stage):
+    """u* = u^n + dt a (fluid), r* = r^n + dt u*; walls u* = U^n + dt g (their Neumann data);
+    dummies copy their parent's u*. Ends the step on every rank if a velocity is non-finite or
+    a fluid particle is predicted to leave the widened domain ('runaway'), before the
+    neighbour search would try to allocate a cell grid reaching out to it."""
+    name = "predict"
+    writes = ("ustar", "x")
+    likely_cause = ("the velocity was already infinite after the previous step, or a wall law "
+                    "returned a non-finite velocity")
+    failures = {"runaway": "a fluid particle was predicted to move outside the domain widened "
+                           "by its own size in one step: the velocities of the previous step "
+                           "had run away"}
+
+    def run(self, step):
+        ps, st, arrays = step.particles, step.state, step.arrays
+        fluid = st.fluid
+        ustar = ps.u + step.dt * arrays["acc"]
+        dummy = ps.kind == DUMMY
+        ustar[dummy] = ustar[ps.parent[dummy]]
+        ps.x[fluid] = arrays["x_n"][fluid] + step.dt * ustar[fluid]
+        arrays["ustar"] = ustar
+        step.check(self.name, ("ustar",))
+        if st.bad_stage is None and count_outside(ps.x, ps.kind, FLUID,
+                                                  *step.stepper.runaway_box):
+            st.bad_stage = "runaway"
+        if step.decomp.allmax(int(st.bad_stage is not None)):
+            if st.bad_stage is None:
+                st.bad_stage = "elsewhere"
+            return True
+        arrays["wall_vel"] = np.zeros((len(ps), 2))    # U^{n+1}; zero for fixed walls
+        return False
+
+
+class MoveWalls(Stage):
+    """Rigid wall groups (walls and their dummies) to their t^{n+1} position and velocity
+    U^{n+1} from their motion laws; a sweeping corner turns the fixed particles it passed into
+    its dummies (boundaries.sweep)."""
+    name = "move_walls"
+    writes = ("x", "wall_vel")
+    likely_cause = "a wall motion law returned a non-finite position or velocity"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        return bool(stepper.state.wall_groups)
+
+    def run(self, step):
+        ps, st, arrays = step.particles, step.state, step.arrays
+        t_next = step.time + step.dt
+        for mask, law in st.wall_groups:
+            shift, velocity, _ = law.state(t_next)
+            ps.x[mask] = st.x_wall0[mask] + shift
+            arrays["wall_vel"][mask] = velocity
+        if step.stepper.sweep_corner_gid is not None:
+            step.stepper.sweep()
+            dummy = ps.kind == DUMMY
+            ustar = arrays["ustar"]
+            ustar[dummy] = ustar[ps.parent[dummy]]
+
+
+class Redistribute(Stage):
+    """Several ranks: particles to their owners by the predicted positions, the ghosts rebuilt;
+    the step's arrays travel with the particles (collective)."""
+    name = "redistribute"
+    likely_cause = "a non-finite position reached the decomposition"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        return stepper.decomp.size > 1
+
+    def run(self, step):
+        arrays = step.arrays
+        moved = step.stepper.redistribute(x_n=arrays["x_n"], u_n=arrays["u_n"],
+                                          ustar=arrays["ustar"], wall_vel=arrays["wall_vel"])
+        arrays.update(moved)
+        arrays.pop("acc", None)
+        arrays.pop("visc", None)

@@ -1,0 +1,147 @@
+"""The projection proper: the pressure equation's source, its solve, and the correction of the
+velocity and position with the pressure gradient."""
+import time
+
+import numpy as np
+
+from ..kernels import rankine
+from ..kernels.free_surface import near_surface
+from ..kernels.gradients import corrected_gradient, mls_gradient
+from ..kernels.walls import free_slip_velocity
+from ..particles import DUMMY
+from ..pressure_system import assemble_pressure_system, pressure_of_particles
+from .base import Stage
+
+
+class PressureSource(Stage):
+    """What the Rankine rows' source reads: the density term only where the kernel support is
+    complete (``near``: within 2h of the free surface rho* is biased low by the truncated
+    kernel, not by compression, and that bias would drive a spurious flow: still water, Ny =
+    20, 1 s: max pressure error 1.5e-3 -> 5.2e-4 rho g h and spurious speed 5.0e-4 -> 3.5e-5
+    m/s with this mask), and with free slip the walls' u* with the fluid's tangential part
+    (the normal part, and so the Neumann data, stay the wall's own). Its diagnostics are the
+    compressibility measure rho*/rho0 - 1 of the owned fluid with a complete support."""
+    name = "pressure_source"
+    needs = ("rho_star", "free_surface")
+    # writes near, rho_src and ustar_src, each valid on the ghosts as it is made (near and
+    # ustar_src refreshed at once, rho_src made from fresh near and rho*): nothing left stale
+    likely_cause = "a non-finite density or predicted velocity"
+
+    def run(self, step):
+        ps, st, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
+        near = np.zeros(len(ps), bool)
+        near_surface(ps.x, ps.kind, ps.free_surface, st.nbr[0], st.nbr[1], 2.0 * stepper.h, near)
+        arrays["near"] = near
+        step.halo("near")
+        arrays["rho_src"] = np.where(near, step.scene.rho0, st.rho_star)
+        ustar = arrays["ustar"]
+        if stepper.has_walls and step.scene.free_slip:
+            ustar_src = np.empty_like(ustar)
+            free_slip_velocity(ps.x, st.plain_walls, ps.vol, ps.kind, ps.normal, ustar,
+                               st.nbr[0], st.nbr[1], stepper.h, stepper.kernel, ustar_src)
+            dummy = ps.kind == DUMMY
+            ustar_src[dummy] = ustar_src[ps.parent[dummy]]
+            arrays["ustar_src"] = ustar_src
+            step.halo("ustar_src")
+        else:
+            arrays["ustar_src"] = ustar
+
+    def diagnostics(self, step):
+        ps, st, decomp = step.particles, step.state, step.decomp
+        rho0 = step.scene.rho0
+        sel = st.fluid & ps.owned_mask() & ~step.arrays["near"]
+        f = st.rho_star[sel] / rho0 - 1.0
+        n_in = decomp.allsum(int(f.size))
+        squares = decomp.allsum(float(np.sum(f * f)))
+        return {"density_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
+                "density_error_max": float(decomp.allmax(float(np.abs(f).max())
+                                                         if f.size else 0.0))}
+
+
+class PressureSolve(Stage):
+    """The Rankine rows with the mixed source (gamma), Neumann walls and a Dirichlet surface,
+    assembled into a PETSc AIJ matrix and solved by KSP (warm-started from p^n). Rows whose
+    support the free surface truncates use linear MLS when the numerics ask for it: quadratic
+    fits there extrapolate with weights of both signs, the rows lose their diagonal dominance
+    and a checkerboard pressure mode of tens of kPa grows under a crowded surface (measured,
+    Faltinsen sloshing at ny 26: the first spike at 0.81 s with quadratic rows there)."""
+    name = "pressure"
+    needs = ("rho_src", "ustar_src", "free_surface")
+    writes = ("p", "free_surface")
+    likely_cause = ("a non-finite source term (velocities of the previous step) or an empty or "
+                    "singular row in the pressure matrix")
+    timed_by_itself = True
+
+    @classmethod
+    def timing_names(cls):
+        return ("pressure_rows", "petsc_assembly", "ksp_solve")
+
+    def run(self, step):
+        arrays = step.arrays
+        low_order = arrays["near"] if step.scene.numerics.surface_linear else None
+        solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"], step.scene.gamma,
+                       arrays["rho_src"], low_order)
+
+
+def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
+    """Assembles and solves the pressure system of the step's particles; the pressures [Pa] go
+    to the particles and the Dirichlet rows of the fluid become its free surface. The system
+    and the solve's statistics are kept in the state (last_system, last_stats)."""
+    ps, st, stepper, scene = step.particles, step.state, step.stepper, step.scene
+    t = time.perf_counter()
+    system = assemble_pressure_system(ps, st.nbr, scene.numerics, scene.dx, scene.rho0, ustar,
+                                      wall_vel, rho_src, step.dt, gamma=gamma,
+                                      low_order=low_order, decomp=step.decomp)
+    t = step.timed("pressure_rows", t)
+    warm = st.last_system is not None or st.warm_start
+    x0 = ps.p[system.row_particle] if warm else None
+    solution, stats = stepper.solver.solve(system.indptr, system.cols, system.vals, system.rhs,
+                                           system.row_start, system.n_global, x0=x0,
+                                           where=step.where)
+    stepper.timer.add("petsc_assembly", stats.setup_time_s)
+    step.timed("ksp_solve", t + stats.setup_time_s)
+    ps.p[:] = pressure_of_particles(ps, system, solution)
+    # fluid Dirichlet rows are the free surface, but not a particle pinned to make a block
+    # without a Dirichlet row regular: in a sealed full tank it is inside the water, and
+    # flagged as surface it would stay pinned under the fixed detector and bend the shifting
+    # and the density term around it. (A lone droplet is such a block of one row: pinned at
+    # p = 0 every step; the mixed detector flags it as a splash particle anyway.)
+    ps.free_surface[:] = ((system.row_type == rankine.DIRICHLET) & st.fluid
+                          & ~system.pinned_mask)
+    st.last_system = system
+    st.last_stats = stats
+
+
+class Correct(Stage):
+    """u^{n+1} = u* - (dt/rho0) grad p (kernel-gradient corrected, at r*; or MLS with the
+    corrected gradient where the MLS fit falls back), r^{n+1} = r^n + dt/2 (u^n + u^{n+1});
+    moving walls take U^{n+1}. Counts the gradients taken uncorrected (near-singular
+    correction matrix)."""
+    name = "correct"
+    needs = ("p",)
+    writes = ("u", "x")
+    likely_cause = ("a pressure gradient over a degenerate neighbourhood (a particle thrown out "
+                    "of the fluid, or a collapsed pair) or a time step too large for the flow")
+
+    def run(self, step):
+        ps, st, arrays, stepper, scene = (step.particles, step.state, step.arrays, step.stepper,
+                                          step.scene)
+        fluid, dt = st.fluid, step.dt
+        grad = np.zeros((len(ps), 2))
+        uncorrected = np.zeros(1, np.int64)
+        p_grad = np.maximum(ps.p, 0.0) if scene.clamp_negative_pressure else ps.p
+        if scene.gradient == "mls":
+            fallback = np.zeros(len(ps), bool)
+            mls_gradient(ps.x, ps.vol, p_grad, fluid, st.nbr[0], st.nbr[1], stepper.h,
+                         stepper.kernel, grad, fallback)
+            rows = fallback
+        else:
+            rows = fluid
+        if rows.any():
+            corrected_gradient(ps.x, ps.vol, p_grad, rows, st.nbr[0], st.nbr[1], stepper.h,
+                               stepper.kernel, grad, uncorrected, ps.n_owned)
+        ps.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
+        ps.x[fluid] = arrays["x_n"][fluid] + 0.5 * dt * (arrays["u_n"][fluid] + ps.u[fluid])
+        for mask, _ in st.wall_groups:
+            ps.u[mask] = arrays["wall_vel"][mask]      # the walls' U^{n+1} is next step's U^n
+        step.count("uncorrected_gradients", int(uncorrected[0]))
