@@ -31,6 +31,7 @@ _ARRAYS = ("x", "kind", "vol", "gid", "u", "p", "rho", "normal", "face_normals",
 
 
 def checkpoint_path(output):
+    """The checkpoint file beside ``output``: FILE.checkpoint.h5."""
     return os.path.splitext(os.path.abspath(output))[0] + ".checkpoint.h5"
 
 
@@ -199,3 +200,66 @@ def replay(hist, writer, probes, stats_type):
         step_rows.append(row)
         writer.append_step(row)
     return stats, rows, step_rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Restart orchestration: what the runner asks of a checkpoint
+# ---------------------------------------------------------------------------------------------
+
+class ResumePoint:
+    """A checkpoint read for ``--restart``: its meta (``saved``), the scene's particles with
+    the checkpoint's state (``particles``, in the build order), the positions of the
+    interrupted step's neighbour search (``x_lists``), the moving walls' start positions of
+    the kept particles (``x_start``) and the histories (``history``)."""
+
+    def __init__(self, path, case_name, params, scene, x_start):
+        saved, parts, self.history = read(path, case_name)
+        check_parameters(saved["parameters"], params, path)
+        if scene.t_end <= float(saved["time"]) * (1.0 + 1e-12):
+            raise ConfigError(f"--restart {path!r} is at t = {saved['time']:.6g} s, not before "
+                              f"--t-end {scene.t_end:g} s: give a later --t-end to go on")
+        self.path, self.saved = path, saved
+        built = scene.particles
+        self.particles, self.x_lists = restore(built, parts)
+        self.x_start = x_start[np.isin(built.gid, self.particles.gid)]
+        self.time, self.step = float(saved["time"]), int(saved["step"])
+        # the motion laws' warm-start state (a piston's last position solve)
+        for (_, law), warm in zip(scene.wall_motion or (), saved["laws"]):
+            if warm is not None:
+                law.set_warm_state(warm)
+
+    def meta(self):
+        """The output's /meta entries naming the restart."""
+        return {"restarted_from": os.path.abspath(self.path), "restart_time": self.time,
+                "restart_step": self.step}
+
+    def next_snapshot(self, snapshot_every):
+        """The simulated time of the next snapshot the interrupted run would have written."""
+        return float(self.saved["next_snapshot"]) if snapshot_every > 0 else np.inf
+
+    def replay_into(self, record, writer, stats_type):
+        """The saved histories and counters into the run's record and the new output's
+        queues (record: a run_summary.RunRecord)."""
+        saved = self.saved
+        record.lost = int(saved["lost"])
+        record.last_lost_warning = int(saved["last_lost_warning"])
+        record.initial_counters.update(json.loads(saved.get("initial_counters", "{}")))
+        record.retried[:] = json.loads(saved.get("retried", "[]"))
+        record.stats[:], record.solve_rows[:], record.step_rows[:] = replay(
+            self.history, writer, record.history, stats_type)
+
+
+def save_run(path, run, t_now, step, next_snapshot):
+    """Writes the checkpoint of ``run`` (a runner.Run) at step ``step``, t = ``t_now`` s
+    (collective)."""
+    stepper, record = run.stepper, run.record
+    laws = [law.warm_state() if hasattr(law, "warm_state") else None
+            for _, law in (run.scene.wall_motion or ())]
+    write(path, run.decomp, stepper.particles, stepper.nbr_x,
+          {"case": run.case.NAME, "version": run.meta["version"], "time": t_now, "step": step,
+           "ranks": run.comm.getSize(), "parameters": run.params,
+           "petsc_options": run.meta["petsc_options"], "next_snapshot": next_snapshot,
+           "lost": record.lost, "last_lost_warning": record.last_lost_warning, "laws": laws,
+           "initial_counters": record.initial_counters, "retried": record.retried,
+           "checkpoint_interval": run.checkpoint_interval},
+          columns(record.solve_rows, record.history, record.step_rows))

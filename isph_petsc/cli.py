@@ -217,7 +217,8 @@ def cmd_run(argv):
     if problem:
         return _err(problem)
     from .pressure import PressureSolveError
-    from .runner import SimulationError, run
+    from .runner import run
+    from .time_control import SimulationError
     try:
         s = run(case, params, out, summary, quiet=run_opts["quiet"], restart=restart,
                 checkpoint_interval=chk, retry_half_dt=retry)

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 
 from conftest import check_provenance, run_cli
-from isph_petsc.runner import CORRECTION_COUNTERS
+from isph_petsc.run_summary import CORRECTION_COUNTERS
 
 
 def dam_break(tmp_path):
