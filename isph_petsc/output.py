@@ -65,6 +65,7 @@ class RunWriter:
             raise
 
     def _create(self, meta, probe_names):
+        """Rank 0: the new FILE.partial with its /meta and empty groups."""
         os.makedirs(os.path.dirname(self.path), exist_ok=True)
         # a stale result of an earlier run must not survive next to this run's (partial) output
         for stale in (self.path, os.path.splitext(self.path)[0] + ".xdmf"):
@@ -117,17 +118,18 @@ class RunWriter:
             raise err
 
     def _when(self, what):
+        """'while writing {what} at step ..., t = ... s', for the messages."""
         step, t = self._at
         return f"while writing {what} at step {step}, t = {t:.6g} s"
 
     # ------------------------------------------------------------------ writing
-    def write_snapshot(self, step, time, ps, extra=None):
-        """The owned particles' fields (and ``extra`` per-particle arrays), in gid order.
-        Collective with a decomposition."""
-        n = ps.n_owned
-        data = {d: getattr(ps, a)[:n] for d, a in SNAPSHOT_FIELDS.items()}
+    def write_snapshot(self, step, time, particles, extra=None):
+        """The owned particles' fields (and ``extra`` per-particle arrays), in gid order, at
+        time [s]. Collective with a decomposition."""
+        n = particles.n_owned
+        data = {d: getattr(particles, a)[:n] for d, a in SNAPSHOT_FIELDS.items()}
         data.update({d: np.asarray(a)[:n] for d, a in (extra or {}).items()})
-        got = self.decomp.gather_by_gid(ps.gid[:n], *data.values())
+        got = self.decomp.gather_by_gid(particles.gid[:n], *data.values())
         if self.root:
             self._at = (step, time)
             self._guarded(self._when("the snapshot"), self._write_snapshot, step, time,
@@ -135,6 +137,7 @@ class RunWriter:
         self._sync()
 
     def _write_snapshot(self, step, time, data):
+        """Rank 0: the gathered fields as /snapshots/NNNNNN, /particles linked to them."""
         n = data["gid"].shape[0]
         name = f"{step:06d}"
         g = self.f["snapshots"].create_group(name)
@@ -144,17 +147,19 @@ class RunWriter:
             g.create_dataset(dname, data=a.astype(np.int8) if a.dtype == bool else a)
         if "particles" in self.f:
             del self.f["particles"]
-        pg = self.f.create_group("particles")
+        latest = self.f.create_group("particles")
         for dname in g:
-            pg[dname] = g[dname]
-        pg.attrs["time"] = time
-        pg.attrs["step"] = step
+            latest[dname] = g[dname]
+        latest.attrs["time"] = time
+        latest.attrs["step"] = step
         self.f["meta"].attrs["time"] = time
         self.f["meta"].attrs["step"] = step
         self.f.flush()             # a failed write is the snapshot's, not the next flush's
         self.snapshots.append((name, time, n))
 
     def _queue(self, group, values, int_keys=()):
+        """Rank 0: one row of ``values`` queued for ``group`` (its datasets created on first
+        use; int_keys and integer values as int64, the rest float64)."""
         if not self.root or self.error is not None:
             return
         q = self._pending.setdefault(group, {})
@@ -166,16 +171,18 @@ class RunWriter:
                                              chunks=(256,))
 
     def _write_pending(self):
+        """Rank 0: appends the queued rows to their datasets."""
         for group, q in self._pending.items():
             g = self.f[group]
             for k, vals in q.items():
-                ds = g[k]
-                n = ds.shape[0]
-                ds.resize((n + len(vals),))
-                ds[n:] = vals
+                dataset = g[k]
+                n = dataset.shape[0]
+                dataset.resize((n + len(vals),))
+                dataset[n:] = vals
         self._pending = {}
 
     def append_solve(self, step, time, stats):
+        """One row of /solver: the SolveStats of the pressure solve of ``step`` at time [s]."""
         self._at = (step, time)
         d = stats.as_dict()
         d.update(step=step, time=time)
@@ -183,6 +190,7 @@ class RunWriter:
                     SOLVER_INT_FIELDS)
 
     def append_probes(self, time, values):
+        """One row of /probes: the probes' values {name: value} at time [s]."""
         self._queue("probes", {"time": time, **values})
 
     def append_step(self, values):
@@ -203,6 +211,7 @@ class RunWriter:
             self._sync()
 
     def _flush(self):
+        """Rank 0: the queued rows written and the file flushed."""
         self._write_pending()
         self.f.flush()
 
@@ -232,6 +241,7 @@ class RunWriter:
         return self.path
 
     def _finish(self, extra_meta):
+        """Rank 0: the queued rows and ``extra_meta`` (into /meta) written."""
         self._write_pending()
         m = self.f["meta"].attrs
         for k, v in (extra_meta or {}).items():
@@ -239,6 +249,7 @@ class RunWriter:
         self.f.flush()
 
     def _seal(self):
+        """Rank 0: /meta status 'complete', the file on disk and closed."""
         self.f["meta"].attrs["status"] = "complete"
         self.f.flush()
         self._file.fsync()         # on disk before it is renamed to the result

@@ -32,9 +32,9 @@ def mpi_comm(comm):
     return comm.tompi4py() if hasattr(comm, "tompi4py") else comm
 
 
-def parent_gids(ps):
+def parent_gids(particles):
     """Each particle's parent's gid (-1 without a parent): parents that survive renumbering."""
-    return np.where(ps.parent >= 0, ps.gid[np.maximum(ps.parent, 0)], -1)
+    return np.where(particles.parent >= 0, particles.gid[np.maximum(particles.parent, 0)], -1)
 
 
 def _as2d(a):
@@ -64,9 +64,11 @@ class Decomposition:
 
     # ------------------------------------------------------------------ reductions
     def allsum(self, v):
+        """The sum of v over the ranks, on every rank (v itself in serial)."""
         return self.comm.allreduce(v, op=self.MPI.SUM) if self.size > 1 else v
 
     def bcast(self, v, root=0):
+        """Rank root's v on every rank (v itself in serial)."""
         return self.comm.bcast(v, root=root) if self.size > 1 else v
 
     def exscan(self, n):
@@ -77,9 +79,11 @@ class Decomposition:
         return 0 if v is None else v
 
     def allmax(self, v):
+        """The maximum of v over the ranks, on every rank (v itself in serial)."""
         return self.comm.allreduce(v, op=self.MPI.MAX) if self.size > 1 else v
 
     def allmin(self, v):
+        """The minimum of v over the ranks, on every rank (v itself in serial)."""
         return self.comm.allreduce(v, op=self.MPI.MIN) if self.size > 1 else v
 
     # ------------------------------------------------------------------ ownership
@@ -93,12 +97,12 @@ class Decomposition:
         edges = np.linspace(lo, hi, HIST_BINS + 1)
         hist = np.histogram(coord, bins=edges)[0].astype(np.int64)
         if self.size > 1:
-            tot = np.empty_like(hist)
-            self.comm.Allreduce(hist, tot, op=self.MPI.SUM)
-            hist = tot
-        cum = np.concatenate([[0], np.cumsum(hist)])
-        target = cum[-1] * np.arange(1, self.size) / self.size
-        inner = edges[np.searchsorted(cum, target, side="left").clip(1, HIST_BINS)]
+            total = np.empty_like(hist)
+            self.comm.Allreduce(hist, total, op=self.MPI.SUM)
+            hist = total
+        cumulative = np.concatenate([[0], np.cumsum(hist)])
+        target = cumulative[-1] * np.arange(1, self.size) / self.size
+        inner = edges[np.searchsorted(cumulative, target, side="left").clip(1, HIST_BINS)]
         self.cuts = np.concatenate([[-np.inf], inner, [np.inf]])
         self.recuts += 1
 
@@ -106,15 +110,15 @@ class Decomposition:
         """Rank owning each coordinate along the decomposition axis."""
         return (np.searchsorted(self.cuts, coord, side="right") - 1).clip(0, self.size - 1)
 
-    def _owners(self, ps, n):
-        """Owners of the first n particles of ps: by position, dummies by their parent's (a
-        parent may be a ghost, e.g. a piston's foot that has just swept a bed particle: its
-        new owner follows from its position by the same rule)."""
-        own = self.owner_of(ps.x[:, self.axis])
-        d = np.flatnonzero(ps.kind[:n] == DUMMY)
+    def _owners(self, particles, n):
+        """Owners of the first n particles: by position, dummies by their parent's (a parent
+        may be a ghost, e.g. a piston's foot that has just swept a bed particle: its new owner
+        follows from its position by the same rule)."""
+        owner = self.owner_of(particles.x[:, self.axis])
+        d = np.flatnonzero(particles.kind[:n] == DUMMY)
         if d.size:
-            own[d] = own[ps.parent[d]]
-        return own[:n]
+            owner[d] = owner[particles.parent[d]]
+        return owner[:n]
 
     # ------------------------------------------------------------------ transfers
     def _exchange(self, send_lists, arrays, recv=None):
@@ -151,48 +155,50 @@ class Decomposition:
         return out, recv
 
     # ------------------------------------------------------------------ public
-    def distribute(self, ps, extras=None):
+    def distribute(self, particles, extras=None):
         """The local part of a particle set every rank built identically (the scene at t = 0):
-        cuts chosen, owned particles kept, ghosts added. Returns (local ps, local extras)."""
+        cuts chosen, owned particles kept, ghosts added. Returns (local particles, local
+        extras)."""
         if self.axis is None:
-            ext = ps.x.max(axis=0) - ps.x.min(axis=0)
-            self.axis = int(np.argmax(ext))
+            extent = particles.x.max(axis=0) - particles.x.min(axis=0)
+            self.axis = int(np.argmax(extent))
         if self.size == 1:
             self.cuts = np.array([-np.inf, np.inf])
-            return ps, dict(extras or {})
+            return particles, dict(extras or {})
         # every rank holds everything here: each histograms a disjoint strided subset, so the
         # summed histogram is exactly the global one
         part = slice(self.rank, None, self.size)
-        self._choose_cuts(ps.x[part, self.axis])
-        own = self._owners(ps, len(ps))
-        keep = np.flatnonzero(own == self.rank)
-        local = ps.take(keep)
-        ex = {k: np.asarray(v)[keep] for k, v in (extras or {}).items()}
-        return self._with_ghosts(local, ex)
+        self._choose_cuts(particles.x[part, self.axis])
+        owner = self._owners(particles, len(particles))
+        keep = np.flatnonzero(owner == self.rank)
+        local = particles.take(keep)
+        local_extras = {k: np.asarray(v)[keep] for k, v in (extras or {}).items()}
+        return self._with_ghosts(local, local_extras)
 
-    def rebuild(self, ps, extras=None):
+    def rebuild(self, particles, extras=None):
         """Migrates owned particles whose owner changed, drops the old ghosts and gathers new
         ones (collective). ``extras``: per-particle arrays carried along (e.g. the stepper's
-        predicted velocity). Returns (local ps, local extras)."""
+        predicted velocity). Returns (local particles, local extras)."""
         extras = dict(extras or {})
         if self.size == 1:
-            return ps, extras
-        n = ps.n_owned
+            return particles, extras
+        n = particles.n_owned
         loads = self.comm.allgather(n)
         if max(loads) > (1.0 + self.imbalance) * (sum(loads) / self.size):
-            self._choose_cuts(ps.x[:n, self.axis])
-        own = self._owners(ps, n)
-        stay = np.flatnonzero(own == self.rank)
-        go = [np.flatnonzero(own == r) if r != self.rank else np.zeros(0, np.int64)
-              for r in range(self.size)]
+            self._choose_cuts(particles.x[:n, self.axis])
+        owner = self._owners(particles, n)
+        stay = np.flatnonzero(owner == self.rank)
+        leaving = [np.flatnonzero(owner == r) if r != self.rank else np.zeros(0, np.int64)
+                   for r in range(self.size)]
         names = _PARTICLE_ARRAYS + ["parent_gid"] + list(extras)
-        parent_gid = parent_gids(ps)
-        arrays = [getattr(ps, k) for k in _PARTICLE_ARRAYS] + [parent_gid] + list(extras.values())
-        got, _ = self._exchange(go, [a[:n] for a in arrays])
+        parent_gid = parent_gids(particles)
+        arrays = ([getattr(particles, k) for k in _PARTICLE_ARRAYS] + [parent_gid]
+                  + list(extras.values()))
+        got, _ = self._exchange(leaving, [a[:n] for a in arrays])
         # the particles that stay keep their order (the spatial order the run started with,
         # which keeps ILU effective); arrivals follow, in gid order
-        arr = np.argsort(got[names.index("gid")], kind="stable")
-        merged = {k: np.concatenate([a[stay], g[arr]]) for k, a, g in zip(names, arrays, got)}
+        arrivals = np.argsort(got[names.index("gid")], kind="stable")
+        merged = {k: np.concatenate([a[stay], g[arrivals]]) for k, a, g in zip(names, arrays, got)}
         local = self._from_arrays(merged, merged["gid"].shape[0])
         return self._with_ghosts(local, {k: merged[k] for k in extras})
 
@@ -225,17 +231,19 @@ class Decomposition:
 
     # ------------------------------------------------------------------ internals
     def _from_arrays(self, d, n_owned):
+        """A ParticleSet of the per-particle arrays d (parents given by gid in d["parent_gid"],
+        found among the particles of d), the first n_owned of them owned."""
         gid = d["gid"]
         parent = np.full(gid.shape[0], -1, np.int64)
-        pg = d["parent_gid"]
-        has = np.flatnonzero(pg >= 0)
+        parent_gid = d["parent_gid"]
+        has = np.flatnonzero(parent_gid >= 0)
         if has.size:
             sort = np.argsort(gid)
-            pos = np.searchsorted(gid[sort], pg[has])
-            ok = (pos < gid.size) & (gid[sort][np.minimum(pos, gid.size - 1)] == pg[has])
+            pos = np.searchsorted(gid[sort], parent_gid[has])
+            ok = (pos < gid.size) & (gid[sort][np.minimum(pos, gid.size - 1)] == parent_gid[has])
             if not ok.all():
                 raise RuntimeError("decomposition: a dummy's parent wall particle is missing on "
-                                   f"rank {self.rank} (gids {pg[has][~ok][:5]})")
+                                   f"rank {self.rank} (gids {parent_gid[has][~ok][:5]})")
             parent[has] = sort[pos]
         kw = {k: d[k] for k in _PARTICLE_ARRAYS}
         return ParticleSet(**kw, parent=parent, n_owned=n_owned)
@@ -286,15 +294,15 @@ class Decomposition:
         order = np.argsort(out[0], kind="stable")
         return tuple(v[order] for v in out[1:])
 
-    def gather_particles(self, ps, root=0):
+    def gather_particles(self, particles, root=0):
         """The owned particles of every rank as one ParticleSet on ``root``, in gid order
-        (others get None); on one rank, ps itself. Collective."""
+        (others get None); on one rank, ``particles`` itself. Collective."""
         if self.size == 1:
-            return ps
-        n = ps.n_owned
-        parent_gid = parent_gids(ps)[:n]
-        arrays = [getattr(ps, k)[:n] for k in _PARTICLE_ARRAYS] + [parent_gid]
-        got = self.gather_by_gid(ps.gid[:n], *arrays, root=root)
+            return particles
+        n = particles.n_owned
+        parent_gid = parent_gids(particles)[:n]
+        arrays = [getattr(particles, k)[:n] for k in _PARTICLE_ARRAYS] + [parent_gid]
+        got = self.gather_by_gid(particles.gid[:n], *arrays, root=root)
         if got is None:
             return None
         d = dict(zip(_PARTICLE_ARRAYS + ["parent_gid"], got))
@@ -341,9 +349,9 @@ def largest_component(decomp, root, gid, member, owned):
     to the set with the smallest gid, as a serial union-find by lowest index does (collective)."""
     r = np.where(member, root, np.arange(root.size))
     label = decomp.connected_labels(r, gid)
-    lab_own = label[owned & member]
-    uniq, cnt = np.unique(lab_own, return_counts=True)
-    table = decomp.allgather_rows(np.stack([uniq.astype(float), cnt.astype(float)], axis=1)
+    owned_labels = label[owned & member]
+    uniq, counts = np.unique(owned_labels, return_counts=True)
+    table = decomp.allgather_rows(np.stack([uniq.astype(float), counts.astype(float)], axis=1)
                                   if uniq.size else np.zeros((0, 2)))
     if table.shape[0] == 0:
         return np.zeros(root.size, bool)

@@ -18,6 +18,8 @@ KIND_NAMES = {FLUID: "fluid", WALL: "wall", DUMMY: "dummy"}
 
 @dataclass
 class ParticleSet:
+    """The particles of a scene or of a rank's part of it, one array per field (module
+    docstring); the fields' units are noted beside them."""
     x: np.ndarray                      # (n, 2) position [m]
     kind: np.ndarray                   # (n,) int8 FLUID / WALL / DUMMY
     vol: np.ndarray                    # (n,) volume m / rho0 [m^2]
@@ -34,19 +36,19 @@ class ParticleSet:
 
     def __post_init__(self):
         n = self.x.shape[0]
-        z2 = lambda: np.zeros((n, 2))
+        zeros2 = lambda: np.zeros((n, 2))
         self.x = np.ascontiguousarray(self.x, dtype=np.float64)
         self.kind = np.ascontiguousarray(self.kind, dtype=np.int8)
         self.vol = np.ascontiguousarray(self.vol, dtype=np.float64)
         self.gid = np.ascontiguousarray(self.gid, dtype=np.int64)
-        self.u = z2() if self.u is None else np.ascontiguousarray(self.u, dtype=np.float64)
+        self.u = zeros2() if self.u is None else np.ascontiguousarray(self.u, dtype=np.float64)
         self.p = np.zeros(n) if self.p is None else np.ascontiguousarray(self.p, dtype=np.float64)
         self.rho = np.zeros(n) if self.rho is None else np.ascontiguousarray(self.rho, dtype=np.float64)
-        self.normal = z2() if self.normal is None else np.ascontiguousarray(self.normal, dtype=np.float64)
+        self.normal = zeros2() if self.normal is None else np.ascontiguousarray(self.normal, dtype=np.float64)
         if self.face_normals is None:
             self.face_normals = np.repeat(self.normal[:, None, :], 2, axis=1)
         self.parent = np.full(n, -1, np.int64) if self.parent is None else np.asarray(self.parent, np.int64)
-        self.offset = z2() if self.offset is None else np.ascontiguousarray(self.offset, dtype=np.float64)
+        self.offset = zeros2() if self.offset is None else np.ascontiguousarray(self.offset, dtype=np.float64)
         self.free_surface = (np.zeros(n, bool) if self.free_surface is None
                              else np.ascontiguousarray(self.free_surface, dtype=bool))
         if self.n_owned < 0:
@@ -60,19 +62,24 @@ class ParticleSet:
         return self.x.shape[0]
 
     def count(self, kind, owned_only=True):
-        k = self.kind[: self.n_owned] if owned_only else self.kind
-        return int(np.count_nonzero(k == kind))
+        """The number of particles of ``kind`` (FLUID, WALL or DUMMY), owned ones only unless
+        owned_only is False."""
+        kinds = self.kind[: self.n_owned] if owned_only else self.kind
+        return int(np.count_nonzero(kinds == kind))
 
     @property
     def n_fluid(self):
+        """The number of owned fluid particles."""
         return self.count(FLUID)
 
     @property
     def n_wall(self):
+        """The number of owned wall particles."""
         return self.count(WALL)
 
     @property
     def n_dummy(self):
+        """The number of owned dummy particles."""
         return self.count(DUMMY)
 
     def owned_mask(self):
@@ -82,6 +89,7 @@ class ParticleSet:
         return m
 
     def mask(self, kind):
+        """True for the particles (owned and ghosts) of ``kind``."""
         return self.kind == kind
 
     def take(self, index):

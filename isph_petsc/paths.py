@@ -45,6 +45,7 @@ def cause(err_no, strerror):
 
 
 def fix(err_no):
+    """What the user can do about the cause ``err_no`` ('free space', ...), for the messages."""
     return _FIX.get(err_no, "fix the cause")
 
 
@@ -117,6 +118,7 @@ def write_text_atomic(path, text):
 
 
 def _remove_quietly(path):
+    """Removes the file at ``path`` if it can (nothing if it is missing or protected)."""
     try:
         os.remove(path)
     except OSError:
@@ -139,10 +141,13 @@ class GuardedFile:
         self.eof = 0          # the end HDF5 has written, dropped writes included
 
     def _fail(self, e):
+        """Keeps e if it is the first error."""
         if self.error is None:
             self.error = e
 
     def seek(self, pos, whence=0):
+        """Moves the position (whence 0: from the start, 1: from here, 2: from the end, the
+        dropped writes included); returns it."""
         if whence == 0:
             self.pos = pos
         elif whence == 1:
@@ -157,9 +162,11 @@ class GuardedFile:
         return self.pos
 
     def tell(self):
+        """The position in bytes."""
         return self.pos
 
     def write(self, b):
+        """Writes the bytes b at the position (dropped after an error); returns len(b)."""
         mv = memoryview(b).cast("B")
         n = len(mv)
         if self.error is None:
@@ -172,6 +179,8 @@ class GuardedFile:
         return n
 
     def readinto(self, b):
+        """Fills b from the position (zeros past the end or after a failed read); returns
+        len(b)."""
         mv = memoryview(b).cast("B")
         got = 0
         try:
@@ -187,11 +196,13 @@ class GuardedFile:
         return len(mv)
 
     def read(self, size=-1):
+        """``size`` bytes from the position (as readinto)."""
         b = bytearray(max(size, 0))
         self.readinto(b)
         return bytes(b)
 
     def truncate(self, size=None):
+        """Cuts or extends the file to ``size`` bytes (default: the position); returns it."""
         size = self.pos if size is None else size
         if self.error is None:
             try:
@@ -202,9 +213,10 @@ class GuardedFile:
         return size
 
     def flush(self):
-        pass
+        """Nothing: the file is unbuffered."""
 
     def fsync(self):
+        """Puts the file's data on disk (unless an error came before)."""
         if self.error is None:
             try:
                 os.fsync(self.fd)
@@ -212,6 +224,7 @@ class GuardedFile:
                 self._fail(e)
 
     def close(self):
+        """Closes the file descriptor (once)."""
         if self.fd is not None:
             try:
                 os.close(self.fd)
@@ -234,6 +247,7 @@ def related_names(what, path):
 
 
 def _not_a_folder(p):
+    """Why the existing path p is no folder, for the messages."""
     return f"{show(p)!r} is a file, not a folder" if os.path.isfile(p) else \
         f"{show(p)!r} is not a folder"
 

@@ -13,9 +13,9 @@ _STATE = {"argv": None}
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
-def is_petsc_key(tok):
+def is_petsc_key(token):
     """A PETSc option key: a single dash followed by a letter (not a negative number)."""
-    return len(tok) > 1 and tok[0] == "-" and tok[1] != "-" and not _NUMBER.match(tok)
+    return len(token) > 1 and token[0] == "-" and token[1] != "-" and not _NUMBER.match(token)
 
 
 def split_petsc_args(argv, flags_with_values):
@@ -27,21 +27,21 @@ def split_petsc_args(argv, flags_with_values):
     app, petsc = [], []
     i = 0
     while i < len(argv):
-        t = argv[i]
-        if t.startswith("--"):
-            app.append(t)
-            if "=" not in t and t in flags_with_values and i + 1 < len(argv):
+        token = argv[i]
+        if token.startswith("--"):
+            app.append(token)
+            if "=" not in token and token in flags_with_values and i + 1 < len(argv):
                 app.append(argv[i + 1])
                 i += 1
-        elif is_petsc_key(t) and t not in ("-h",):
-            petsc.append(t)
+        elif is_petsc_key(token) and token not in ("-h",):
+            petsc.append(token)
             if i + 1 < len(argv):
-                nxt = argv[i + 1]
-                if not nxt.startswith("-") or _NUMBER.match(nxt):
-                    petsc.append(nxt)
+                following = argv[i + 1]
+                if not following.startswith("-") or _NUMBER.match(following):
+                    petsc.append(following)
                     i += 1
         else:
-            app.append(t)
+            app.append(token)
         i += 1
     return app, petsc
 
@@ -74,6 +74,7 @@ def user_options():
 
 
 def _libpetsc():
+    """The loaded libpetsc as a ctypes library (found in /proc/self/maps), or None."""
     try:
         with open("/proc/self/maps") as f:
             for line in f:

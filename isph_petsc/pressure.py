@@ -29,6 +29,7 @@ class PressureSolveError(RuntimeError):
 
 @dataclass
 class SolveStats:
+    """The record of one pressure solve (a row of the output's /solver group)."""
     iterations: int
     reason: int
     reason_name: str
@@ -46,13 +47,16 @@ class SolveStats:
 
     @property
     def krylov_converged(self):
+        """True if the configured Krylov solver itself converged (a positive reason)."""
         return self.reason > 0
 
     def as_dict(self):
+        """The fields as a dict."""
         return asdict(self)
 
 
 def _reason_names(PETSc):
+    """{value: name} of PETSc's KSP converged and diverged reasons."""
     R = PETSc.KSP.ConvergedReason
     return {getattr(R, k): k for k in dir(R) if k.isupper() or k.startswith(("CONVERGED", "DIVERGED"))}
 
@@ -106,26 +110,29 @@ class PressureSolver:
 
     @property
     def ksp_type(self):
+        """The KSP type in use (after the options database)."""
         return self.ksp.getType()
 
     @property
     def pc_type(self):
+        """The preconditioner type in use (after the options database)."""
         return self.ksp.getPC().getType()
 
     def tolerances(self):
+        """The KSP's tolerances: {"rtol", "atol", "dtol", "max_it"}."""
         rtol, atol, dtol, max_it = self.ksp.getTolerances()
         return {"rtol": rtol, "atol": atol, "dtol": dtol, "max_it": max_it}
 
     def solve(self, indptr, cols, vals, rhs, row_start, n_global, x0=None, where=""):
         """Solves A x = rhs for this rank's rows row_start..row_start+len(rhs)-1 of the
-        n_global x n_global system given as local CSR with global column ids. Returns (x, stats);
-        raises PressureSolveError if PETSc reports divergence. Collective."""
+        n_global x n_global system given as local CSR with global column ids; x [Pa], x0 the
+        initial guess. Returns (x, stats); raises PressureSolveError on divergence. Collective."""
         PETSc = self.PETSc
         nloc = rhs.shape[0]
         t0 = time.perf_counter()
-        it = PETSc.IntType
-        A = PETSc.Mat().createAIJ(size=((nloc, n_global), (nloc, n_global)),
-                                  csr=(indptr.astype(it), cols.astype(it), vals), comm=self.comm)
+        csr = (indptr.astype(PETSc.IntType), cols.astype(PETSc.IntType), vals)
+        sizes = ((nloc, n_global), (nloc, n_global))
+        A = PETSc.Mat().createAIJ(size=sizes, csr=csr, comm=self.comm)
         A.assemble()
         fresh_pc = self._pc_age % self.reuse_pc == 0
         if self._A is not None:
@@ -165,7 +172,7 @@ class PressureSolver:
             # the configured Krylov solve failed (e.g. GMRES+ILU(0) stagnating on a violent
             # splash): solve this one system with a direct LU instead, say so, and count it
             first = stats.reason_name
-            sol, ok = self._direct_solve(A, b, x, r)
+            solution, ok = self._direct_solve(A, b, x, r)
             if ok:
                 stats.direct_fallback = 1
                 stats.reason_name = f"DIRECT_LU_AFTER_{first}"
@@ -177,8 +184,8 @@ class PressureSolver:
                          "fallbacks are counted in the summary (solver.direct_fallbacks).")
                 for v in (b, x, r):
                     v.destroy()
-                return sol, stats
-        sol = x.getArray().copy()
+                return solution, stats
+        solution = x.getArray().copy()
         for v in (b, x, r):
             v.destroy()
         if reason < 0:
@@ -195,7 +202,7 @@ class PressureSolver:
                 f"pressure solve {where}did not converge: {stats.reason_name} after "
                 f"{stats.iterations} iterations (residual {stats.residual_norm:.3e}, "
                 f"||b|| {stats.rhs_norm:.3e}, ksp {self.ksp_type}, pc {self.pc_type}). " + hint)
-        return sol, stats
+        return solution, stats
 
     def _direct_solve(self, A, b, x, r):
         """x = A^{-1} b by LU (PETSc's own on one rank, MUMPS on several); returns (x, ok) with r
@@ -222,6 +229,7 @@ class PressureSolver:
         return x.getArray().copy(), ok
 
     def destroy(self):
+        """Frees the PETSc objects (the last matrix and the KSP)."""
         if self._A is not None:
             self._A.destroy()
             self._A = None

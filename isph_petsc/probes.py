@@ -13,13 +13,16 @@ class WallPressure:
     sensor averages over its face); 0 when no fluid is near (a dry sensor)."""
 
     def __init__(self, x, y):
+        """The sensor at (x, y) [m]."""
         self.x, self.y = float(x), float(y)
 
     @staticmethod
     def average_at(ctx, x, y):
-        ps = ctx.ps
-        num, den = shepard_sums(x, y, ps.x, ps.vol, ps.p, (ps.kind == FLUID) & ctx.owned, ctx.h,
-                                ctx.kernel)
+        """The kernel average of the fluid pressure [Pa] at (x, y) [m] (0 where no fluid is
+        within 2h). Collective."""
+        particles = ctx.ps
+        num, den = shepard_sums(x, y, particles.x, particles.vol, particles.p,
+                                (particles.kind == FLUID) & ctx.owned, ctx.h, ctx.kernel)
         num, den = ctx.decomp.allsum(num), ctx.decomp.allsum(den)
         return num / den if den > 0.0 else 0.0
 
@@ -44,11 +47,12 @@ class SurgeFront:
     largest set of fluid particles linked closer than 1.5 dx: spray and droplets excluded)."""
 
     def __init__(self, x_wall, direction=1.0):
+        """The wall at x = x_wall [m]; direction +1 for a flow towards +x, -1 towards -x."""
         self.x_wall, self.direction = float(x_wall), float(direction)
 
     def __call__(self, ctx):
-        xb = ctx.ps.x[ctx.body & ctx.owned, 0]
-        v = float(np.max(self.direction * (xb - self.x_wall))) if xb.size else -np.inf
+        x_body = ctx.ps.x[ctx.body & ctx.owned, 0]
+        v = float(np.max(self.direction * (x_body - self.x_wall))) if x_body.size else -np.inf
         return float(ctx.decomp.allmax(v))
 
 
@@ -57,12 +61,14 @@ class ColumnHeight:
     line x = x_wall (the residual column of a dam break)."""
 
     def __init__(self, x_wall, y_bed):
+        """The wall line x = x_wall [m] and the bed's height y_bed [m]."""
         self.x_wall, self.y_bed = float(x_wall), float(y_bed)
 
     def __call__(self, ctx):
-        ps = ctx.ps
-        near = ctx.body & ctx.owned & (np.abs(ps.x[:, 0] - self.x_wall) < 1.5 * ctx.dx)
-        top = float(ctx.decomp.allmax(float(ps.x[near, 1].max()) if near.any() else -np.inf))
+        particles = ctx.ps
+        near = ctx.body & ctx.owned & (np.abs(particles.x[:, 0] - self.x_wall) < 1.5 * ctx.dx)
+        top = float(ctx.decomp.allmax(float(particles.x[near, 1].max()) if near.any()
+                                      else -np.inf))
         return top - self.y_bed if np.isfinite(top) else 0.0
 
 
@@ -82,22 +88,26 @@ class WaveGauge:
     at dx = 0.05 m)."""
 
     def __init__(self, x, y_still, law=None):
+        """The gauge at x [m] on still water of surface height y_still [m]."""
         self.x, self.y_still, self.law = float(x), float(y_still), law
 
     def __call__(self, ctx):
         x = self.x + (self.law.state(ctx.time)[0][0] if self.law is not None else 0.0)
-        ps = ctx.ps
+        particles = ctx.ps
         use = ctx.body & ctx.owned
         if ctx.decomp.size > 1:
             # the main body's particles within 2h of the line, from every rank (a few columns)
-            near = np.flatnonzero(use & (np.abs(ps.x[:, 0] - x) < 2.0 * ctx.h))
-            rows = ctx.decomp.allgather_rows(np.column_stack([ps.x[near], ps.vol[near]]))
-            xs, vol = np.ascontiguousarray(rows[:, :2]), np.ascontiguousarray(rows[:, 2])
-            use = np.ones(xs.shape[0], bool)
+            near = np.flatnonzero(use & (np.abs(particles.x[:, 0] - x) < 2.0 * ctx.h))
+            rows = ctx.decomp.allgather_rows(np.column_stack([particles.x[near],
+                                                              particles.vol[near]]))
+            positions = np.ascontiguousarray(rows[:, :2])
+            vol = np.ascontiguousarray(rows[:, 2])
+            use = np.ones(positions.shape[0], bool)
         else:
-            xs, vol = ps.x, ps.vol
-        ys = surface_height(x, xs, vol, use, ctx.h, ctx.kernel, 0.25 * ctx.dx, 1e-6 * ctx.dx)
-        return float(ys - self.y_still)
+            positions, vol = particles.x, particles.vol
+        y_surface = surface_height(x, positions, vol, use, ctx.h, ctx.kernel, 0.25 * ctx.dx,
+                                   1e-6 * ctx.dx)
+        return float(y_surface - self.y_still)
 
 
 class FluidVolume:

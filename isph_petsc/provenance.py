@@ -19,6 +19,7 @@ _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 
 
 def _git(*args, cwd=_PACKAGE_DIR):
+    """git's output for ``args`` in ``cwd``, stripped, or None if git fails or is missing."""
     try:
         p = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=20)
     except (OSError, subprocess.SubprocessError):
@@ -46,6 +47,7 @@ def git_state(cwd=_PACKAGE_DIR):
 
 @functools.lru_cache(maxsize=None)
 def cpu_model():
+    """The CPU's model name (/proc/cpuinfo, else what platform knows, else "unknown")."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -57,6 +59,7 @@ def cpu_model():
 
 
 def _version(module):
+    """The __version__ of ``module``, or "unknown" if it is missing or broken."""
     try:
         mod = __import__(module)
         return str(getattr(mod, "__version__", UNKNOWN))

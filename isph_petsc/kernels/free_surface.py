@@ -20,16 +20,19 @@ import math
 
 from numba import njit
 
+from ..particles import FLUID
 from .sph import kernel_dwdr
-
-FLUID_KIND = 0
 
 
 @njit(cache=True)
 def surface_functions(x, kind, vol, nbr_ptr, nbr_idx, h, kernel, div_r, asym, normal, count):
+    """The auxiliary functions of the module docstring for every fluid particle i, over its
+    neighbours within 2h (x, h [m], vol [m^2]): div_r[i] (dimensionless), asym[i] (1 without
+    neighbours), the unit outward normal[i] ((0, 1) where the sum vanishes) and count[i] (its
+    fluid neighbours). Other particles' entries are left untouched."""
     support = 2.0 * h
     for i in range(x.shape[0]):
-        if kind[i] != FLUID_KIND:
+        if kind[i] != FLUID:
             continue
         d = 0.0
         ax = 0.0
@@ -53,7 +56,7 @@ def surface_functions(x, kind, vol, nbr_ptr, nbr_idx, h, kernel, div_r, asym, no
             # grad_i W = w (x_i - x_j)/r; the normal is -sum V grad_i W = sum V w (x_j - x_i)/r
             nx += vol[j] * w * rx / r
             ny += vol[j] * w * ry / r
-            if kind[j] == FLUID_KIND:
+            if kind[j] == FLUID:
                 c += 1
         div_r[i] = d
         count[i] = c
@@ -71,10 +74,11 @@ def surface_functions(x, kind, vol, nbr_ptr, nbr_idx, h, kernel, div_r, asym, no
 @njit(cache=True)
 def umbrella_empty(i, x, kind, nbr_ptr, nbr_idx, nx, ny, scan):
     """True if no neighbour of i lies in the scan region on the outward side (Marrone et al.
-    2010). Wall and dummy particles count only in the near (cone) part of the region, so a
-    wall facing the particle closes its umbrella (a fluid particle with a gap to the wall is
-    not a surface), while a dry wall standing beside the water line, whose particles reach
-    only the far part, does not hide the contact-line particle. Far (r >= sqrt2 scan) neighbours within ``scan`` of T = x_i + scan n, near ones
+    2010) of the unit normal (nx, ny), scan [m]. Wall and dummy particles count only in the
+    near (cone) part of the region, so a wall facing the particle closes its umbrella (a fluid
+    particle with a gap to the wall is not a surface), while a dry wall standing beside the
+    water line, whose particles reach only the far part, does not hide the contact-line
+    particle. Far (r >= sqrt2 scan) neighbours within ``scan`` of T = x_i + scan n, near ones
     with |t.(x_j - x_i)| + |n.(x_j - T)| < scan. A 1e-6 margin keeps the exactly-diagonal
     lattice neighbour (on the region's edge) outside whatever the rounding."""
     lim = scan * (1.0 - 1e-6)
@@ -87,7 +91,7 @@ def umbrella_empty(i, x, kind, nbr_ptr, nbr_idx, nx, ny, scan):
         ry = x[j, 1] - x[i, 1]
         r = math.sqrt(rx * rx + ry * ry)
         if r >= r_near:
-            if kind[j] != FLUID_KIND:
+            if kind[j] != FLUID:
                 continue
             if math.sqrt((x[j, 0] - tx) ** 2 + (x[j, 1] - ty) ** 2) < lim:
                 return False
@@ -102,12 +106,14 @@ def umbrella_empty(i, x, kind, nbr_ptr, nbr_idx, nx, ny, scan):
 @njit(cache=True)
 def mixed_detector(x, kind, rho_ratio, div_r, asym, normal, count, nbr_ptr, nbr_idx,
                    density_ratio, min_div_r, max_asym, min_neighbours, dispersed_ratio, scan, out):
-    """out[i] = free-surface flag of fluid particle i (others False); returns the number of
-    candidates that went to the umbrella test."""
+    """out[i] = free-surface flag of fluid particle i (others False), by the rules of the
+    module docstring, from the ratio rho_ratio = rho*/rho0 and the functions of
+    surface_functions; scan is the umbrella radius [m]. Returns the number of candidates that
+    went to the umbrella test."""
     n_cand = 0
     for i in range(x.shape[0]):
         out[i] = False
-        if kind[i] != FLUID_KIND:
+        if kind[i] != FLUID:
             continue
         if count[i] < min_neighbours or rho_ratio[i] < dispersed_ratio:
             out[i] = True
@@ -121,11 +127,12 @@ def mixed_detector(x, kind, rho_ratio, div_r, asym, normal, count, nbr_ptr, nbr_
 @njit(cache=True)
 def near_surface(x, kind, free_surface, nbr_ptr, nbr_idx, radius, out):
     """out[i] = fluid particle i is on the free surface or has a free-surface particle closer
-    than radius (its kernel support is truncated by the surface)."""
+    than radius [m] (its kernel support is truncated by the surface); for other particles,
+    their own free_surface flag."""
     r2 = radius * radius
     for i in range(x.shape[0]):
         out[i] = free_surface[i]
-        if kind[i] != FLUID_KIND or out[i]:
+        if kind[i] != FLUID or out[i]:
             continue
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]

@@ -10,8 +10,8 @@ from numba import njit
 
 import numpy as np
 
-from .mls import (COND_MAX, MIN_NODES_QUAD, ORDER_LINEAR, ORDER_QUADRATIC, _basis,
-                  _cholesky_factor, _cholesky_solve)
+from .mls import (COND_MAX, LINEAR_TERMS, MIN_NODES_LINEAR, MIN_NODES_QUAD, ORDER_LINEAR,
+                  ORDER_QUADRATIC, QUADRATIC_TERMS, _basis, _cholesky_factor, _cholesky_solve)
 from .sph import kernel_dwdr, kernel_value
 
 # A kernel-gradient correction matrix with det(B) below this (B = I in a full support) is too
@@ -21,7 +21,8 @@ MIN_CORRECTION_DET = 0.05
 
 @njit(cache=True)
 def summation_density(x, vol, rho0, nbr_ptr, nbr_idx, h, kernel, out):
-    """out[i] = sum_j m_j W_ij with m_j = rho0 vol_j, self included, for every particle."""
+    """out[i] = sum_j m_j W_ij [kg/m^3] with m_j = rho0 vol_j (rho0 [kg/m^3], vol [m^2]), self
+    included, for every particle (x, h [m])."""
     w0 = kernel_value(kernel, 0.0, h)
     for i in range(x.shape[0]):
         acc = vol[i] * w0
@@ -34,8 +35,9 @@ def summation_density(x, vol, rho0, nbr_ptr, nbr_idx, h, kernel, out):
 
 @njit(cache=True, inline="always")
 def pair_gradient(x, vol, i, j, h, kernel):
-    """(V_j dW/dr / r, x_i - x_j, y_i - y_j) for the pair i, j: V_j grad_i W_ij is the first
-    factor times the separation (0 beyond the support or for coincident particles)."""
+    """(V_j dW/dr / r [1/m^2], x_i - x_j, y_i - y_j [m]) for the pair i, j: V_j grad_i W_ij is
+    the first factor times the separation (0 beyond the support or for coincident
+    particles)."""
     rx = x[i, 0] - x[j, 0]
     ry = x[i, 1] - x[j, 1]
     r = math.sqrt(rx * rx + ry * ry)
@@ -61,7 +63,8 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
     grad f_i = B_i^{-1} sum_j V_j (f_j - f_i) grad_i W_ij with B_i = sum_j V_j (x_j - x_i) (x)
     grad_i W_ij, exact for linear f also in truncated supports. Where det(B_i) is below
     MIN_CORRECTION_DET the uncorrected sum is used; their number among the rows i < n_count
-    (a rank's owned particles) goes to n_uncorrected[0]."""
+    (a rank's owned particles) goes to n_uncorrected[0]. out (n, 2) is in [f]/m (x, h in m,
+    vol in m^2); rows without ``rows[i]`` are left untouched."""
     bad = 0
     for i in range(x.shape[0]):
         if not rows[i]:
@@ -93,8 +96,8 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
 @njit(cache=True)
 def viscous_acceleration(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, nu, out):
     """Laminar viscous term (Morris et al. 1997): out_i = sum_j 2 nu V_j
-    (x_ij . grad_i W_ij) / (r_ij^2 + 0.01 h^2) (u_i - u_j); walls and dummies carry the wall
-    velocity in u (no slip)."""
+    (x_ij . grad_i W_ij) / (r_ij^2 + 0.01 h^2) (u_i - u_j) [m/s^2] (nu [m^2/s], u [m/s], x, h
+    [m], vol [m^2]); walls and dummies carry the wall velocity in u (no slip)."""
     eta2 = 0.01 * h * h
     for i in range(x.shape[0]):
         if not rows[i]:
@@ -128,30 +131,31 @@ def mls_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, fallback):
     q_j f_j with the h-scaled basis q = [1, X, Y, X^2, XY, Y^2] centred at x_i, grad f = (a_1,
     a_2)/h. Like the rows' MLS it does not see modes the fit cannot represent, so pressure noise
     on the particle scale does not feed back into the velocity. Falls back to the linear fit
-    (fewer than 8 nodes or cond > COND_MAX); where that fails too, fallback[i] is set (the
-    caller uses the corrected kernel gradient there)."""
-    M = np.empty((6, 6))
-    b = np.empty(6)
-    q = np.empty(6)
+    (fewer than MIN_NODES_QUAD nodes or cond > COND_MAX); where that fails too, fallback[i]
+    is set (the caller uses the corrected kernel gradient there). out (n, 2) is in [f]/m (x, h
+    in m, vol in m^2); rows without ``rows[i]`` are left untouched."""
+    M = np.empty((QUADRATIC_TERMS, QUADRATIC_TERMS))
+    b = np.empty(QUADRATIC_TERMS)
+    q = np.empty(QUADRATIC_TERMS)
     support = 2.0 * h
     inv_h = 1.0 / h
     for i in range(x.shape[0]):
         fallback[i] = False
         if not rows[i]:
             continue
-        nin = 1
+        n_support = 1
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
             if (x[j, 0] - x[i, 0]) ** 2 + (x[j, 1] - x[i, 1]) ** 2 < support * support:
-                nin += 1
-        use = ORDER_QUADRATIC if nin >= MIN_NODES_QUAD else ORDER_LINEAR
+                n_support += 1
+        use = ORDER_QUADRATIC if n_support >= MIN_NODES_QUAD else ORDER_LINEAR
         done = False
-        while use >= ORDER_LINEAR and nin >= 3 and not done:
-            m = 6 if use == ORDER_QUADRATIC else 3
-            for a_ in range(m):
-                b[a_] = 0.0
+        while use >= ORDER_LINEAR and n_support >= MIN_NODES_LINEAR and not done:
+            m = QUADRATIC_TERMS if use == ORDER_QUADRATIC else LINEAR_TERMS
+            for term in range(m):
+                b[term] = 0.0
                 for k in range(m):
-                    M[a_, k] = 0.0
+                    M[term, k] = 0.0
             for s in range(nbr_ptr[i] - 1, nbr_ptr[i + 1]):
                 j = i if s < nbr_ptr[i] else nbr_idx[s]
                 dxj = x[j, 0] - x[i, 0]
@@ -161,11 +165,11 @@ def mls_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, fallback):
                     continue
                 w = vol[j] * kernel_value(kernel, r, h)
                 _basis(use, dxj * inv_h, dyj * inv_h, q)
-                for a_ in range(m):
-                    wq = w * q[a_]
-                    b[a_] += wq * f[j]
-                    for k in range(a_ + 1):
-                        M[a_, k] += wq * q[k]
+                for term in range(m):
+                    wq = w * q[term]
+                    b[term] += wq * f[j]
+                    for k in range(term + 1):
+                        M[term, k] += wq * q[k]
             cond = _cholesky_factor(M, m)
             if cond <= COND_MAX:
                 _cholesky_solve(M, m, b)

@@ -25,17 +25,26 @@ ORDER_QUADRATIC = 2
 ORDER_NONE = -9  # no node in support
 MLS_ORDERS = {"quadratic": ORDER_QUADRATIC, "linear": ORDER_LINEAR, "shepard": ORDER_SHEPARD,
               "kernel": ORDER_KERNEL}
-MIN_NODES_QUAD = 8
+MIN_NODES_QUAD = 8       # fewer nodes in the support: quadratic -> linear
+MIN_NODES_LINEAR = 3     # fewer nodes in the support: linear -> Shepard
 COND_MAX = 1e3
+# Sizes of the bases and of the workspaces the callers pass in: q has QUADRATIC_TERMS entries
+# (the first LINEAR_TERMS of them for the linear fit), M is QUADRATIC_TERMS x QUADRATIC_TERMS
+# and its packed lower triangle has PACKED_TERMS entries.
+QUADRATIC_TERMS = 6
+LINEAR_TERMS = 3
+PACKED_TERMS = QUADRATIC_TERMS * (QUADRATIC_TERMS + 1) // 2
 
 
 @njit(cache=True, inline="always")
 def _basis(order, X, Y, q):
+    """q = the basis of ``order`` at the h-scaled offset (X, Y): [1, X, Y, X^2, XY, Y^2] (its
+    first 1, LINEAR_TERMS or QUADRATIC_TERMS entries)."""
     q[0] = 1.0
-    if order >= 1:
+    if order >= ORDER_LINEAR:
         q[1] = X
         q[2] = Y
-    if order >= 2:
+    if order >= ORDER_QUADRATIC:
         q[3] = X * X
         q[4] = X * Y
         q[5] = Y * Y
@@ -93,13 +102,15 @@ def _cholesky_solve_e1(M, m, a):
 
 @njit(cache=True)
 def mls_weights(px, py, cand, nc, x, vol, h, kernel, order, F, M, a, q):
-    """Fills F[s] = F_{cand[s]}(px, py) for s < nc (zero outside the kernel support) and returns
-    the MLS order actually used (ORDER_NONE if no node lies in the support).
+    """Fills F[s] = F_{cand[s]}(px, py) for s < nc (zero outside the kernel support; the point
+    (px, py), x and h in m, vol in m^2; F is dimensionless) and returns the MLS order actually
+    used (ORDER_NONE if no node lies in the support).
 
-    Workspaces M (6x6), a (6), q (6) are passed in so the per-point call allocates nothing.
+    Workspaces M (QUADRATIC_TERMS^2), a and q (QUADRATIC_TERMS each) are passed in so the
+    per-point call allocates nothing.
     """
     support2 = (2.0 * h) ** 2
-    nin = 0
+    n_support = 0
     wsum = 0.0
     for s in range(nc):
         j = cand[s]
@@ -110,24 +121,24 @@ def mls_weights(px, py, cand, nc, x, vol, h, kernel, order, F, M, a, q):
             w = vol[j] * kernel_value(kernel, math.sqrt(r2), h)
             F[s] = w
             if w > 0.0:
-                nin += 1
+                n_support += 1
                 wsum += w
         else:
             F[s] = 0.0
-    if nin == 0:
+    if n_support == 0:
         return ORDER_NONE
     if order == ORDER_KERNEL:
         return ORDER_KERNEL
     use = order
-    if use == ORDER_QUADRATIC and nin < MIN_NODES_QUAD:
+    if use == ORDER_QUADRATIC and n_support < MIN_NODES_QUAD:
         use = ORDER_LINEAR
-    if use == ORDER_LINEAR and nin < 3:
+    if use == ORDER_LINEAR and n_support < MIN_NODES_LINEAR:
         use = ORDER_SHEPARD
     inv_h = 1.0 / h
     while use >= ORDER_LINEAR:
-        if use == ORDER_LINEAR and nin < 3:
+        if use == ORDER_LINEAR and n_support < MIN_NODES_LINEAR:
             break
-        m = 6 if use == ORDER_QUADRATIC else 3
+        m = QUADRATIC_TERMS if use == ORDER_QUADRATIC else LINEAR_TERMS
         for i in range(m):
             for k in range(m):
                 M[i, k] = 0.0
@@ -170,8 +181,8 @@ def mls_weights(px, py, cand, nc, x, vol, h, kernel, order, F, M, a, q):
 
 @njit(cache=True, fastmath=True)
 def prepare_candidates(xc, yc, cand, nc, x, h, rel, qc, Qc):
-    """rel[s] = x_cand[s] - x_c; qc[s] = q(rel / h) (6 terms); Qc[s] = packed lower triangle of
-    qc qc^T (21 terms)."""
+    """rel[s] = x_cand[s] - x_c [m] for the centre x_c = (xc, yc) [m]; qc[s] = q(rel / h)
+    (QUADRATIC_TERMS terms); Qc[s] = packed lower triangle of qc qc^T (PACKED_TERMS terms)."""
     inv_h = 1.0 / h
     for s in range(nc):
         j = cand[s]
@@ -188,7 +199,7 @@ def prepare_candidates(xc, yc, cand, nc, x, h, rel, qc, Qc):
         qc[s, 4] = X * Y
         qc[s, 5] = Y * Y
         t = 0
-        for i in range(6):
+        for i in range(QUADRATIC_TERMS):
             for k in range(i + 1):
                 Qc[s, t] = qc[s, i] * qc[s, k]
                 t += 1
@@ -196,12 +207,13 @@ def prepare_candidates(xc, yc, cand, nc, x, h, rel, qc, Qc):
 
 @njit(cache=True, fastmath=True)
 def mls_point(ex, ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp):
-    """MLS weights F[0:nc] at the point x_c + (ex, ey) from prepared candidates; returns the
-    order used (same fallback rules as ``mls_weights``). Workspaces: M (6x6), a (6), Mp (21)."""
+    """MLS weights F[0:nc] at the point x_c + (ex, ey) [m] from prepared candidates; returns the
+    order used (same fallback rules as ``mls_weights``). Workspaces: M (QUADRATIC_TERMS^2), a
+    (QUADRATIC_TERMS), Mp (PACKED_TERMS)."""
     support2 = (2.0 * h) ** 2
-    for t in range(21):
+    for t in range(PACKED_TERMS):
         Mp[t] = 0.0
-    nin = 0
+    n_support = 0
     for s in range(nc):
         dx = rel[s, 0] - ex
         dy = rel[s, 1] - ey
@@ -211,24 +223,24 @@ def mls_point(ex, ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
             w = vol[cand[s]] * kernel_value(kernel, math.sqrt(r2), h)
         F[s] = w
         if w > 0.0:
-            nin += 1
-            for t in range(21):
+            n_support += 1
+            for t in range(PACKED_TERMS):
                 Mp[t] += w * Qc[s, t]
-    if nin == 0:
+    if n_support == 0:
         return ORDER_NONE
     if order == ORDER_KERNEL:
         return ORDER_KERNEL
     use = order
-    if use == ORDER_QUADRATIC and nin < MIN_NODES_QUAD:
+    if use == ORDER_QUADRATIC and n_support < MIN_NODES_QUAD:
         use = ORDER_LINEAR
     X = ex / h
     Y = ey / h
     while use >= ORDER_LINEAR:
-        if use == ORDER_LINEAR and nin < 3:
+        if use == ORDER_LINEAR and n_support < MIN_NODES_LINEAR:
             break
-        m = 6 if use == ORDER_QUADRATIC else 3
+        m = QUADRATIC_TERMS if use == ORDER_QUADRATIC else LINEAR_TERMS
         t = 0
-        for i in range(6):
+        for i in range(QUADRATIC_TERMS):
             for k in range(i + 1):
                 if i < m:
                     M[i, k] = Mp[t]
@@ -240,7 +252,7 @@ def mls_point(ex, ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
             rhs[0] = 1.0
             rhs[1] = X
             rhs[2] = Y
-            if m == 6:
+            if m == QUADRATIC_TERMS:
                 rhs[3] = X * X
                 rhs[4] = X * Y
                 rhs[5] = Y * Y

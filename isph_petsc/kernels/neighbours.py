@@ -12,6 +12,9 @@ from numba import njit
 
 @njit(cache=True)
 def _bin_particles(x, cell):
+    """Sorts the particles into square cells of side ``cell`` over their bounding box: (cells
+    along x, cells along y, each cell's start in ``order`` (CSR), the particles in cell order,
+    each particle's cell)."""
     n = x.shape[0]
     xmin = x[0, 0]
     ymin = x[0, 1]
@@ -72,7 +75,8 @@ def _sweep(x, radius, nx, ny, start, order, cid, indptr, indices, fill):
 
 @njit(cache=True)
 def neighbour_csr(x, radius):
-    """CSR lists of all j != i with |x_i - x_j| < radius (x: (n, 2) float array, radius > 0)."""
+    """CSR lists of all j != i with |x_i - x_j| < radius (x: (n, 2) float array [m], radius > 0
+    [m]), as (indptr, indices)."""
     n = x.shape[0]
     indptr = np.zeros(n + 1, np.int64)
     if n == 0:
@@ -107,7 +111,8 @@ def insert_smallest(best, m, k, d):
 @njit(cache=True)
 def nearest_mean_distance(x, indptr, indices, k, out):
     """out[i] = mean distance from i to its k nearest neighbours in the CSR list (or to all of
-    them if it has fewer; 0 if it has none). Used for the Rankine-source radius R_i."""
+    them if it has fewer; 0 if it has none), in the units of x (m). Used for the Rankine-source
+    radius R_i."""
     best = np.empty(k)
     for i in range(x.shape[0]):
         m = 0
@@ -123,8 +128,8 @@ def nearest_mean_distance(x, indptr, indices, k, out):
 
 @njit(cache=True)
 def count_outside(x, kind, which, x0, x1, y0, y1):
-    """How many particles of kind ``which`` lie outside the box [x0, x1] x [y0, y1] (a NaN
-    coordinate counts as outside). No arrays are made."""
+    """How many particles of kind ``which`` (FLUID, WALL or DUMMY) lie outside the box
+    [x0, x1] x [y0, y1] [m] (a NaN coordinate counts as outside). No arrays are made."""
     n = 0
     for i in range(x.shape[0]):
         if kind[i] == which and not (x0 <= x[i, 0] <= x1 and y0 <= x[i, 1] <= y1):

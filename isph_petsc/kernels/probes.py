@@ -1,5 +1,6 @@
-"""Numba kernels behind the probes: kernel-weighted point values, the connected main body and
-the free-surface height on a vertical line (wave gauges)."""
+"""Numba kernels behind the probes: kernel-weighted point values, the connected sets of fluid
+particles (the main body is the largest, parallel.largest_component) and the free-surface height
+on a vertical line (wave gauges)."""
 import math
 
 import numpy as np
@@ -11,8 +12,10 @@ from .sph import kernel_value
 
 @njit(cache=True)
 def shepard_sums(px, py, x, vol, f, use, h, kernel):
-    """(sum_j f_j V_j W(|X - x_j|), sum_j V_j W) over particles with use[j]: the two sums of
-    shepard_at, to be added over ranks before dividing."""
+    """(sum_j f_j V_j W(|X - x_j|), sum_j V_j W) over the particles with use[j], at the point
+    X = (px, py) [m] (x [m], vol V_j [m^2], h [m]): the numerator and denominator of the
+    Shepard average of f (a sensor face's average), to be added over ranks before dividing.
+    Both are 0 where no such particle lies within 2h."""
     num = 0.0
     den = 0.0
     for j in range(x.shape[0]):
@@ -26,18 +29,8 @@ def shepard_sums(px, py, x, vol, f, use, h, kernel):
 
 
 @njit(cache=True)
-def shepard_at(px, py, x, vol, f, use, h, kernel):
-    """sum_j f_j V_j W(|X - x_j|) / sum_j V_j W over particles with use[j] (a sensor face's
-    average; NaN where no such particle lies within 2h, e.g. a dry sensor reads 0 instead)."""
-    num, den = shepard_sums(px, py, x, vol, f, use, h, kernel)
-    if den == 0.0:
-        return math.nan
-    return num / den
-
-
-@njit(cache=True)
 def fluid_components(x, is_fluid, nbr_ptr, nbr_idx, link):
-    """Connected sets of fluid particles, two being linked when closer than ``link``: each
+    """Connected sets of fluid particles, two being linked when closer than ``link`` [m]: each
     particle's set representative (the lowest index in its set; non-fluid: itself)."""
     n = x.shape[0]
     parent = np.arange(n)
@@ -52,24 +45,6 @@ def fluid_components(x, is_fluid, nbr_ptr, nbr_idx, link):
             if (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2 < l2:
                 link_lowest(parent, i, j)
     return roots(parent)
-
-
-@njit(cache=True)
-def main_body(x, is_fluid, nbr_ptr, nbr_idx, link):
-    """Mask of the largest connected set of fluid particles (fluid_components; ties: the set
-    with the lowest index): the flow without detached spray and droplets (one rank)."""
-    n = x.shape[0]
-    root = fluid_components(x, is_fluid, nbr_ptr, nbr_idx, link)
-    size = np.zeros(n, np.int64)
-    for i in range(n):
-        if is_fluid[i]:
-            size[root[i]] += 1
-    best = np.argmax(size)
-    out = np.zeros(n, np.bool_)
-    for i in range(n):
-        if is_fluid[i] and root[i] == best:
-            out[i] = True
-    return out
 
 
 @njit(cache=True, inline="always")
@@ -91,7 +66,8 @@ def surface_height(px, x, vol, use, h, kernel, step, tol):
     the surface of the particles' cells). phi is scanned downwards in steps ``step`` from 2h
     above the highest listed particle near the line (where it is 0) to the first y with
     phi >= 0.5, then bisected to ``tol``. NaN when no particle lies within 2h of the line or
-    phi stays below 0.5 down to 2h under the lowest one (a dry line)."""
+    phi stays below 0.5 down to 2h under the lowest one (a dry line). px, x, h, step, tol and
+    the height returned in m, vol in m^2."""
     n = x.shape[0]
     reach = 2.0 * h
     near = np.empty(n, np.int64)       # the particles within 2h of the line (workspace)

@@ -23,7 +23,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .mls import ORDER_LINEAR, ORDER_SHEPARD, mls_point, mls_weights, prepare_candidates
+from ..particles import DUMMY, FLUID, WALL
+from .mls import (ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD, PACKED_TERMS, QUADRATIC_TERMS, mls_point,
+                  mls_weights, prepare_candidates)
 from .neighbours import insert_smallest
 from .sph import kernel_value
 
@@ -41,6 +43,13 @@ MIN_DIAGONAL_RATIO_NODAL = 0.4
 MIN_DIAGONAL_RATIO_MLS = 0.2
 ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: "dirichlet",
                   INTERP: "interp"}
+# The entries of the ``counts`` array that assemble_rows returns: counts[order +
+# COUNT_ORDER_OFFSET] the MLS evaluations that used each order (ORDER_NONE at index 0), then the
+# rows converted to interpolation rows.
+COUNT_ORDER_OFFSET = -ORDER_NONE
+COUNT_INNER_TO_INTERP = 18
+COUNT_NEUMANN_TO_INTERP = 19
+N_COUNTS = 20
 
 
 @njit(cache=True)
@@ -58,7 +67,7 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         ey = math.sin(th)
         used = mls_point(Ri * ex, Ri * ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M,
                          a, Mp)
-        counts[used + 9] += 1
+        counts[used + COUNT_ORDER_OFFSET] += 1
         for s in range(nc):
             f = F[s]
             if f != 0.0:
@@ -69,7 +78,7 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         acc[0] -= 1.0       # cand[0] is i itself
     else:
         used = mls_point(0.0, 0.0, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
-        counts[used + 9] += 1
+        counts[used + COUNT_ORDER_OFFSET] += 1
         for s in range(nc):
             acc[s] -= F[s]
     return src * Ri * 0.5 * inv_n
@@ -122,150 +131,206 @@ def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
 
 
 @njit(cache=True)
+def _row_sizes(n_owned, row_type, nbr_ptr):
+    """(number of rows, a bound on their nonzeros, the largest stencil: the particle and its
+    neighbours) of the owned particles with row_type != NONE."""
+    nrows = 0
+    capacity = 0
+    max_stencil = 1
+    for i in range(n_owned):
+        if row_type[i] != NONE:
+            nrows += 1
+            stencil = nbr_ptr[i + 1] - nbr_ptr[i] + 1
+            capacity += stencil
+            max_stencil = max(max_stencil, stencil)
+    return nrows, capacity, max_stencil
+
+
+@njit(cache=True)
+def _workspaces(max_stencil, n):
+    """The workspaces of assemble_rows, allocated once per call: a row's stencil ``cand`` and
+    its slot values ``acc``, those of the MLS evaluations (mls.py: F, M, a, q, Mp, rel, qc,
+    Qc) and the particle -> slot map ``pos`` of a row (all -1)."""
+    cand = np.empty(max_stencil, np.int64)
+    acc = np.empty(max_stencil)
+    F = np.empty(max_stencil)
+    M = np.empty((QUADRATIC_TERMS, QUADRATIC_TERMS))
+    a = np.empty(QUADRATIC_TERMS)
+    q = np.empty(QUADRATIC_TERMS)
+    Mp = np.empty(PACKED_TERMS)
+    rel = np.empty((max_stencil, 2))
+    qc = np.empty((max_stencil, QUADRATIC_TERMS))
+    Qc = np.empty((max_stencil, PACKED_TERMS))
+    pos = np.full(n, -1, np.int64)
+    return cand, acc, F, M, a, q, Mp, rel, qc, Qc, pos
+
+
+@njit(cache=True)
+def _stencil(i, nbr_ptr, nbr_idx, cand, acc):
+    """cand[0:nc] = i, then its neighbours; acc[0:nc] = 0. Returns nc."""
+    cand[0] = i
+    nc = 1
+    for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+        cand[nc] = nbr_idx[s]
+        nc += 1
+    _clear(acc, nc)
+    return nc
+
+
+@njit(cache=True, inline="always")
+def _clear(acc, nc):
+    """acc[0:nc] = 0 (a row that is assembled again as another kind)."""
+    for s in range(nc):
+        acc[s] = 0.0
+
+
+@njit(cache=True)
+def _unhealthy(acc, nc, nodal_centre):
+    """True if the inner row acc[0:nc] has a diagonal -A_ii below MIN_DIAGONAL_RATIO_* of
+    sum_j |A_ij| (a sparse, clumped or one-sided neighbourhood)."""
+    off_diagonal = 0.0
+    for s in range(1, nc):
+        off_diagonal += abs(acc[s])
+    ratio = MIN_DIAGONAL_RATIO_NODAL if nodal_centre else MIN_DIAGONAL_RATIO_MLS
+    return -acc[0] < ratio * off_diagonal
+
+
+@njit(cache=True)
+def _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts):
+    """The interpolation row p_i - sum_j S_j(x_i) p_j into acc[0:nc]. Shepard weights: positive
+    and summing to one, so an interpolation row is a convex average and cannot create a
+    pressure extremum (higher-order MLS weights change sign and let clusters of such rows
+    amplify spikes)."""
+    used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel, ORDER_SHEPARD, F,
+                       M, a, q)
+    counts[used + COUNT_ORDER_OFFSET] += 1
+    acc[0] = 1.0
+    for s in range(1, nc):
+        acc[s] = -F[s - 1]
+
+
+@njit(cache=True)
+def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dummy_value,
+                   p_dirichlet, pos, cols, vals, nnz, dlink):
+    """Writes the slots acc[0:nc] of row r (particle i) as columns from cols[nnz] on: a dummy's
+    slot folds into its parent's column (its elimination value dummy_value goes to the
+    right-hand side b), a Dirichlet column's value p_dirichlet goes to b (and dlink[r] is set).
+    The row's values are then scaled by ``scale``. pos (particle -> slot of the row) is all -1
+    on entry and on return. Returns (the new nnz, b)."""
+    start = nnz
+    for s in range(nc):
+        v = acc[s]
+        if v == 0.0:
+            continue
+        j = cand[s]
+        key = j
+        if row_type[j] == NONE:
+            b -= v * dummy_value[j]
+            key = parent[j]
+        if key != i and row_type[key] == DIRICHLET:
+            b -= v * p_dirichlet[key]
+            dlink[r] = True
+            continue
+        slot = pos[key]
+        if slot < 0:
+            pos[key] = nnz
+            cols[nnz] = row_of[key]
+            vals[nnz] = v
+            nnz += 1
+        else:
+            vals[slot] += v
+    for t in range(start, nnz):
+        vals[t] *= scale
+    # reset the scatter map through the columns just written (each maps back to its key)
+    for s in range(nc):
+        j = cand[s]
+        pos[j] = -1
+        if row_type[j] == NONE:
+            pos[parent[j]] = -1
+    return nnz, b
+
+
+@njit(cache=True)
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
                   gamma, rho0, dt, dx, equilibrate, nodal_centre, used_type, low_order):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
-    0..n_owned-1 with row_type != NONE, in particle order.
+    0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
+    ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
+    [Pa/m]. The coefficients of inner and interpolation rows are dimensionless and their
+    right-hand sides in Pa; Neumann rows are in 1/m and Pa/m, times dx (Pa) when equilibrated.
 
     Returns (indptr, cols, vals, rhs, row_particle, dlink, counts). dlink[r] says row r is a
     Dirichlet row or couples to one (its value moved to the right-hand side): a connected block
-    with no such row is singular. counts[order + 9] is the number of MLS evaluations that used
-    each order (ORDER_NONE = -9 at index 0); counts[19] the Neumann rows that fell back to
-    INTERP because their moment matrix was singular; counts[18] the inner rows that became
-    INTERP rows (diagonal ratio below MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind
-    actually assembled for particle i (row_type with those conversions). Inner rows with
-    low_order[i] set use linear MLS at most (rows next to the free surface).
+    with no such row is singular. counts[order + COUNT_ORDER_OFFSET] is the number of MLS
+    evaluations that used each order (ORDER_NONE at index 0); counts[COUNT_NEUMANN_TO_INTERP]
+    the Neumann rows that fell back to INTERP because their moment matrix was singular;
+    counts[COUNT_INNER_TO_INTERP] the inner rows that became INTERP rows (diagonal ratio below
+    MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind actually assembled for particle
+    i (row_type with those conversions). Inner rows with low_order[i] set use linear MLS at
+    most (rows next to the free surface).
     """
-    n = x.shape[0]
-    nrows = 0
-    cap = 0
-    maxc = 1
-    for i in range(n_owned):
-        if row_type[i] != NONE:
-            nrows += 1
-            deg = nbr_ptr[i + 1] - nbr_ptr[i] + 1
-            cap += deg
-            maxc = max(maxc, deg)
+    nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
     indptr = np.zeros(nrows + 1, np.int64)
-    cols = np.empty(cap, np.int64)
-    vals = np.empty(cap)
+    cols = np.empty(capacity, np.int64)
+    vals = np.empty(capacity)
     rhs = np.zeros(nrows)
     row_particle = np.empty(nrows, np.int64)
     dlink = np.zeros(nrows, np.bool_)
-    counts = np.zeros(20, np.int64)
-    cand = np.empty(maxc, np.int64)
-    acc = np.empty(maxc)
-    F = np.empty(maxc)
-    M = np.empty((6, 6))
-    a = np.empty(6)
-    q = np.empty(6)
-    Mp = np.empty(21)
-    rel = np.empty((maxc, 2))
-    qc = np.empty((maxc, 6))
-    Qc = np.empty((maxc, 21))
-    pos = np.full(n, -1, np.int64)
+    counts = np.zeros(N_COUNTS, np.int64)
+    cand, acc, F, M, a, q, Mp, rel, qc, Qc, pos = _workspaces(max_stencil, x.shape[0])
     r = 0
-    cur = 0
+    nnz = 0
     for i in range(n_owned):
-        rt = row_type[i]
-        if rt == NONE:
+        row_kind = row_type[i]
+        if row_kind == NONE:
             continue
         row_particle[r] = i
-        used_type[i] = rt
-        if rt == DIRICHLET:
-            cols[cur] = row_of[i]
-            vals[cur] = 1.0
+        used_type[i] = row_kind
+        if row_kind == DIRICHLET:
+            cols[nnz] = row_of[i]
+            vals[nnz] = 1.0
             rhs[r] = p_dirichlet[i]
             dlink[r] = True
-            cur += 1
+            nnz += 1
             r += 1
-            indptr[r] = cur
+            indptr[r] = nnz
             continue
-        cand[0] = i
-        nc = 1
-        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            cand[nc] = nbr_idx[s]
-            nc += 1
-        for s in range(nc):
-            acc[s] = 0.0
+        nc = _stencil(i, nbr_ptr, nbr_idx, cand, acc)
         b = 0.0
         scale = 1.0
-        if rt == NEUMANN:
+        if row_kind == NEUMANN:
             if _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
                 b = wall_rhs[i]
                 scale = dx if equilibrate else 1.0
             else:
-                rt = INTERP
-                counts[19] += 1
-                for s in range(nc):
-                    acc[s] = 0.0
-        if rt == INNER:
-            ord_i = min(order, ORDER_LINEAR) if low_order[i] else order
-            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, ord_i, ntheta, acc, F, M,
-                             a, Mp, rel, qc, Qc, counts, nodal_centre)
-            off = 0.0
-            for s in range(1, nc):
-                off += abs(acc[s])
-            if -acc[0] < (MIN_DIAGONAL_RATIO_NODAL if nodal_centre else MIN_DIAGONAL_RATIO_MLS) * off:
-                # an unhealthy row (sparse, clumped or one-sided neighbourhood): its pressure
-                # is interpolated from the neighbours instead (counted in counts[18])
-                rt = INTERP
-                counts[18] += 1
-                for s in range(nc):
-                    acc[s] = 0.0
+                row_kind = INTERP
+                counts[COUNT_NEUMANN_TO_INTERP] += 1
+                _clear(acc, nc)
+        if row_kind == INNER:
+            order_i = min(order, ORDER_LINEAR) if low_order[i] else order
+            src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order_i, ntheta, acc, F,
+                             M, a, Mp, rel, qc, Qc, counts, nodal_centre)
+            if _unhealthy(acc, nc, nodal_centre):
+                # its pressure is interpolated from the neighbours instead
+                row_kind = INTERP
+                counts[COUNT_INNER_TO_INTERP] += 1
+                _clear(acc, nc)
             else:
                 Ri = R[i]
                 b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
                     + (1.0 - gamma) * rho0 / dt * src
                 if equilibrate:
                     scale = -4.0 * dx * dx / (Ri * Ri)
-        if rt == INTERP:
-            # Shepard weights: positive and summing to one, so an interpolation row is a convex
-            # average and cannot create a pressure extremum (higher-order MLS weights change
-            # sign and let clusters of such rows amplify spikes)
-            used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel,
-                               ORDER_SHEPARD, F, M, a, q)
-            counts[used + 9] += 1
-            acc[0] = 1.0
-            for s in range(1, nc):
-                acc[s] = -F[s - 1]
-        # merge slots into columns: dummies fold into their parent, Dirichlet values go right
-        start = cur
-        for s in range(nc):
-            v = acc[s]
-            if v == 0.0:
-                continue
-            j = cand[s]
-            key = j
-            if row_type[j] == NONE:
-                b -= v * dummy_value[j]
-                key = parent[j]
-            if key != i and row_type[key] == DIRICHLET:
-                b -= v * p_dirichlet[key]
-                dlink[r] = True
-                continue
-            p = pos[key]
-            if p < 0:
-                pos[key] = cur
-                cols[cur] = row_of[key]
-                vals[cur] = v
-                cur += 1
-            else:
-                vals[p] += v
-        for t in range(start, cur):
-            vals[t] *= scale
-        # reset the scatter map through the columns just written (each maps back to its key)
-        for s in range(nc):
-            j = cand[s]
-            pos[j] = -1
-            if row_type[j] == NONE:
-                pos[parent[j]] = -1
+        if row_kind == INTERP:
+            _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts)
+        nnz, b = _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent,
+                                dummy_value, p_dirichlet, pos, cols, vals, nnz, dlink)
         rhs[r] = b * scale
-        used_type[i] = rt
+        used_type[i] = row_kind
         r += 1
-        indptr[r] = cur
-    return indptr, cols[:cur].copy(), vals[:cur].copy(), rhs, row_particle, dlink, counts
+        indptr[r] = nnz
+    return indptr, cols[:nnz].copy(), vals[:nnz].copy(), rhs, row_particle, dlink, counts
 
 
 @njit(cache=True)
@@ -273,46 +338,47 @@ def classify_and_radius(x, kind, free_surface, nbr_ptr, nbr_idx, h, r_factor, r_
                         min_fluid_neumann, waterline, row_type, R):
     """Row kind and Rankine radius of every particle in one pass over the neighbour lists.
 
-    kind: 0 fluid, 1 wall, 2 dummy. Fluid: DIRICHLET if on the free surface, else INNER, with
-    R_i = r_factor * (mean distance to its 6 nearest neighbours) clamped to [r_min, r_max] and to
-    the distance to the nearest wall particle. Wall: DIRICHLET when dry (no fluid within 2h) or,
-    with ``waterline``, at the water line (its nearest fluid neighbour is a free-surface
-    particle), INTERP with
-    fewer than min_fluid_neumann fluid neighbours, else NEUMANN. Dummy: NONE."""
+    kind: FLUID, WALL or DUMMY (particles.py). Fluid: DIRICHLET if on the free surface, else
+    INNER, with R_i = r_factor * (mean distance to its 6 nearest neighbours) clamped to
+    [r_min, r_max] and to the distance to the nearest wall particle (x, h, r_min, r_max and R
+    in m). Wall: DIRICHLET when dry (no fluid within 2h) or, with ``waterline``, at the water
+    line (its nearest fluid neighbour is a free-surface particle), INTERP with fewer than
+    min_fluid_neumann fluid neighbours, else NEUMANN. Dummy: NONE. R_i = 0 for walls and
+    dummies."""
     best = np.empty(6)
     support2 = (2.0 * h) ** 2
     for i in range(x.shape[0]):
         R[i] = 0.0
-        k = kind[i]
-        if k == 2:
+        kind_i = kind[i]
+        if kind_i == DUMMY:
             row_type[i] = NONE
             continue
-        nfl = 0
+        n_fluid = 0
         m = 0
         dwall = np.inf
-        dfl = np.inf
+        d2_fluid = np.inf
         nearest_free = False
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
             d2 = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
-            if k == 1:
-                if kind[j] == 0 and d2 < support2:
-                    nfl += 1
-                    if d2 < dfl:
-                        dfl = d2
+            if kind_i == WALL:
+                if kind[j] == FLUID and d2 < support2:
+                    n_fluid += 1
+                    if d2 < d2_fluid:
+                        d2_fluid = d2
                         nearest_free = free_surface[j]
                 continue
             d = math.sqrt(d2)
-            if kind[j] == 1 and d < dwall:
+            if kind[j] == WALL and d < dwall:
                 dwall = d
             m = insert_smallest(best, m, 6, d)
-        if k == 1:
+        if kind_i == WALL:
             # at or above the water line (its nearest fluid particle is on the free surface) a
             # wall particle is in air: p = 0, like the surface itself
-            if nfl == 0 or (waterline and nearest_free):
+            if n_fluid == 0 or (waterline and nearest_free):
                 row_type[i] = DIRICHLET
             else:
-                row_type[i] = INTERP if nfl < min_fluid_neumann else NEUMANN
+                row_type[i] = INTERP if n_fluid < min_fluid_neumann else NEUMANN
             continue
         row_type[i] = DIRICHLET if free_surface[i] else INNER
         acc = 0.0

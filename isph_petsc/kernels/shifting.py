@@ -3,6 +3,7 @@ import math
 
 from numba import njit
 
+from ..particles import FLUID, WALL
 from .gradients import pair_gradient, solve_correction
 from .sph import kernel_dwdr, kernel_value
 
@@ -14,14 +15,16 @@ def shifting_displacement(x, vol, kind, speed, free_surface, nbr_ptr, nbr_idx, h
     [1 + 0.2 (W_ij / W(dx))^4] grad_i W_ij over all neighbours within 2h, for fluid particles.
     At and next to the free surface (the particle or a neighbour within 2h flagged) the
     component along the surface normal n ~ -sum V grad W is removed, so the surface does not
-    diffuse outwards. |out_i| is capped at max_shift. Returns the number of capped shifts among
-    the particles i < n_count (a rank's owned ones: its ghosts are their owners' to count)."""
+    diffuse outwards. |out_i| is capped at max_shift. Units: x, h, dx, max_shift and out [m],
+    vol [m^2], speed |u| [m/s], dt [s]; A is dimensionless. Returns the number of capped
+    shifts among the particles i < n_count (a rank's owned ones: its ghosts are their owners'
+    to count)."""
     w_dx = kernel_value(kernel, dx, h)
     capped = 0
     for i in range(x.shape[0]):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         gx = 0.0
         gy = 0.0
@@ -69,22 +72,23 @@ def shifting_displacement(x, vol, kind, speed, free_surface, nbr_ptr, nbr_idx, h
 def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap, n_count):
     """Keeps fluid particles at least min_gap from the wall line of their nearest wall particle
     (along that particle's normal, which points into the wall) and removes a velocity component
-    into the wall. A safeguard against penetration at large time steps; returns how many
-    particles i < n_count (the owned ones) it moved (reported per step, zero in a
-    well-resolved run)."""
+    into the wall (relative to the wall particle's velocity wall_vel [m/s]); x and u [m/s] are
+    changed in place, min_gap in m. A safeguard against penetration at large time steps;
+    returns how many particles i < n_count (the owned ones) it moved (reported per step, zero
+    in a well-resolved run)."""
     moved = 0
     for i in range(x.shape[0]):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         best = -1
-        bd = 1e300
+        best_d2 = 1e300
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
-            if kind[j] != 1:
+            if kind[j] != WALL:
                 continue
             d = (x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2
-            if d < bd:
-                bd = d
+            if d < best_d2:
+                best_d2 = d
                 best = j
         if best < 0:
             continue
@@ -108,7 +112,8 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
                              out, n_count):
     """out_i = (dr_i . grad) u_i with the kernel-gradient-corrected gradient of both velocity
     components from one pass (one correction matrix per particle); the Taylor update that
-    carries the velocity field with a shifted particle. Fluid neighbours only: a wall's
+    carries the velocity field with a shifted particle (shift dr [m], u and out [m/s]). Fluid
+    neighbours only: a wall's
     velocity is not the fluid's, and with it a particle shifted off the bed would pick up a
     spurious shear gradient and gain speed (measured: a fast layer on the bed at the toe).
 
@@ -138,7 +143,7 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
         vhi = u[i, 1]
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
-            if kind[j] != 0:
+            if kind[j] != FLUID:
                 continue
             c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
             if c == 0.0:

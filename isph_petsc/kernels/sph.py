@@ -6,7 +6,6 @@ Kernel ids (ints, so they can be passed into other njit functions):
 """
 import math
 
-import numpy as np
 from numba import njit
 
 CUBIC_SPLINE = 0
@@ -48,25 +47,3 @@ def kernel_dwdr(kernel, r, h):
     t = 1.0 - 0.5 * q
     # d/dq [t^4 (2q+1)] = -2 t^3 (2q+1) + 2 t^4 = -5 q t^3
     return -sigma * 5.0 * q * t * t * t / h
-
-
-@njit(cache=True)
-def kernel_values(kernel, r, h):
-    """Vectorised W over an array of distances (for tests and post-processing)."""
-    out = np.empty(r.shape[0])
-    for i in range(r.shape[0]):
-        out[i] = kernel_value(kernel, r[i], h)
-    return out
-
-
-@njit(cache=True)
-def kernel_gradients(kernel, dx, h):
-    """grad_i W(|x_i - x_j|) for an (n, 2) array of separations dx = x_i - x_j."""
-    out = np.zeros((dx.shape[0], 2))
-    for i in range(dx.shape[0]):
-        r = math.sqrt(dx[i, 0] ** 2 + dx[i, 1] ** 2)
-        if r > 0.0:
-            f = kernel_dwdr(kernel, r, h) / r
-            out[i, 0] = f * dx[i, 0]
-            out[i, 1] = f * dx[i, 1]
-    return out

@@ -10,17 +10,20 @@ import math
 
 from numba import njit
 
+from ..particles import FLUID
 from .sph import kernel_value
 
 
 @njit(cache=True, inline="always")
 def _neumann_value(nx, ny, ustar, wall_vel, i, rho0, dt):
+    """(rho0/dt) n.(u*_i - U_i) [Pa/m] for the unit normal n = (nx, ny)."""
     return rho0 / dt * (nx * (ustar[i, 0] - wall_vel[i, 0]) + ny * (ustar[i, 1] - wall_vel[i, 1]))
 
 
 @njit(cache=True)
 def neumann_rhs(is_wall, normal, ustar, wall_vel, rho0, dt, out):
-    """out[i] = (rho0/dt) n_i.(u*_i - U_i) for wall particles (others untouched)."""
+    """out[i] = (rho0/dt) n_i.(u*_i - U_i) [Pa/m] for wall particles (others untouched): rho0
+    [kg/m^3], dt [s], the predicted velocity ustar and the wall velocity wall_vel [m/s]."""
     for i in range(is_wall.shape[0]):
         if is_wall[i]:
             out[i] = _neumann_value(normal[i, 0], normal[i, 1], ustar, wall_vel, i, rho0, dt)
@@ -28,7 +31,9 @@ def neumann_rhs(is_wall, normal, ustar, wall_vel, rho0, dt, out):
 
 @njit(cache=True)
 def dummy_values(is_dummy, parent, offset, face_normals, ustar, wall_vel, rho0, dt, out):
-    """out[d] = offset_d . G_parent for every dummy d (others untouched)."""
+    """out[d] = offset_d . G_parent [Pa] for every dummy d (others untouched), offset [m] and the
+    parent's pressure gradient G [Pa/m] from its face normals' Neumann data (module
+    docstring; rho0 [kg/m^3], dt [s], ustar and wall_vel [m/s])."""
     for d in range(is_dummy.shape[0]):
         if not is_dummy[d]:
             continue
@@ -57,7 +62,8 @@ def free_slip_velocity(x, plain_wall, vol, kind, normal, u, nbr_ptr, nbr_idx, h,
     (walls with one face normal; a corner's Neumann data use both faces, so it keeps its own
     velocity). Other rows are copied. With
     the wall's own zero tangential velocity instead, the MLS fit of u* near the bed sees a shear
-    layer of thickness h ending at the flow's toe, a spurious divergence there."""
+    layer of thickness h ending at the flow's toe, a spurious divergence there. u and out in
+    m/s, x and h in m, vol in m^2."""
     for i in range(x.shape[0]):
         out[i, 0] = u[i, 0]
         out[i, 1] = u[i, 1]
@@ -68,7 +74,7 @@ def free_slip_velocity(x, plain_wall, vol, kind, normal, u, nbr_ptr, nbr_idx, h,
         sw = 0.0
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[s]
-            if kind[j] != 0:
+            if kind[j] != FLUID:
                 continue
             r = math.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2)
             w = vol[j] * kernel_value(kernel, r, h)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from isph_petsc.geometry import (assemble_scene_particles, fluid_block, polygon_walls,
-                                 polyline_signed_distance, rectangular_tank, segment_normals)
+from isph_petsc.geometry import assemble_scene_particles, fluid_block, rectangular_tank
 from isph_petsc.kernels.walls import dummy_values
 from isph_petsc.particles import DUMMY, WALL
+from isph_petsc.polyline_walls import polygon_walls, polyline_signed_distance, segment_normals
 
 DX = 0.02
 N_DUMMY = 3

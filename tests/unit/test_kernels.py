@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from isph_petsc.kernels.neighbours import nearest_mean_distance, neighbour_csr
-from isph_petsc.kernels.sph import CUBIC_SPLINE, WENDLAND_C2, kernel_gradients, kernel_values
+from isph_petsc.kernels.sph import CUBIC_SPLINE, WENDLAND_C2
+from reference_sph import kernel_gradients, kernel_values
 
 
 @pytest.mark.parametrize("kernel", [CUBIC_SPLINE, WENDLAND_C2])
