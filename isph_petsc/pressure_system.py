@@ -12,8 +12,9 @@ import numpy as np
 from .config import NUMERICS_DEFAULTS
 from .kernels import rankine
 from .kernels.graph import blocks_without_dirichlet, particle_components
-from .kernels.mls import MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD
-from .kernels.neighbours import nearest_mean_distance, neighbour_csr
+from .kernels.mls import (MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_QUADRATIC,
+                          ORDER_SHEPARD)
+from .kernels.neighbours import neighbour_csr
 from .kernels.sph import KERNEL_IDS, SUPPORT
 from .kernels.walls import dummy_values, neumann_rhs
 from .particles import DUMMY, FLUID, WALL
@@ -84,55 +85,6 @@ class PressureSystem:
 def neighbours(ps, numerics, dx):
     """CSR neighbour lists within the pressure stencil radius R_i + 2h."""
     return neighbour_csr(ps.x, numerics.stencil_radius(dx))
-
-
-def classify_rows(ps, nbr, h, waterline_dirichlet=False):
-    """Reference (numpy) definition of the row kinds that ``rankine.classify_and_radius`` computes
-    in one numba pass (tests compare the two). Row kind of each particle: dummies none, free-surface fluid Dirichlet, other fluid inner;
-    wall particles Neumann, or Dirichlet when dry (no fluid within 2h) or, with
-    waterline_dirichlet, at the water line (the nearest fluid particle within 2h is on the free
-    surface), or an interpolation row
-    when fewer than MIN_FLUID_NEIGHBOURS_NEUMANN fluid particles are near."""
-    indptr, idx = nbr
-    rt = np.full(len(ps), rankine.INNER, np.int8)
-    rt[ps.kind == DUMMY] = rankine.NONE
-    rt[(ps.kind == FLUID) & ps.free_surface] = rankine.DIRICHLET
-    walls = np.flatnonzero(ps.kind == WALL)
-    if walls.size:
-        src = np.repeat(np.arange(len(ps)), np.diff(indptr))
-        near = (ps.kind[idx] == FLUID) & (np.linalg.norm(ps.x[idx] - ps.x[src], axis=1) < SUPPORT * h)
-        nfluid = np.bincount(src[near], minlength=len(ps))[walls]
-        # nearest fluid neighbour of each wall particle on the free surface: at the water line
-        dist = np.where(near, np.linalg.norm(ps.x[idx] - ps.x[src], axis=1), np.inf)
-        at_line = np.zeros(len(ps), bool)
-        for w in walls:
-            seg = slice(indptr[w], indptr[w + 1])
-            if np.isfinite(dist[seg]).any():
-                at_line[w] = ps.free_surface[idx[seg][np.argmin(dist[seg])]]
-        if not waterline_dirichlet:
-            at_line[:] = False
-        rt[walls] = np.where((nfluid == 0) | at_line[walls], rankine.DIRICHLET,
-                             np.where(nfluid < MIN_FLUID_NEIGHBOURS_NEUMANN, rankine.INTERP, rankine.NEUMANN))
-    return rt
-
-
-def rankine_radius(ps, nbr, numerics, dx):
-    """Reference (numpy) definition of the Rankine radii of ``rankine.classify_and_radius``:
-    R_i = r_factor * mean distance to the 6 nearest neighbours, clamped to
-    [R_FLOOR dx, r_factor R_CAP dx] and to the distance to the nearest wall particle."""
-    indptr, idx = nbr
-    dbar = np.zeros(len(ps))
-    nearest_mean_distance(ps.x, indptr, idx, 6, dbar)
-    R = np.clip(numerics.r_factor * dbar, R_FLOOR * dx, numerics.r_factor * R_CAP * dx)
-    src = np.repeat(np.arange(len(ps)), np.diff(indptr))
-    wall = ps.kind[idx] == WALL
-    if np.any(wall):
-        d = np.linalg.norm(ps.x[idx[wall]] - ps.x[src[wall]], axis=1)
-        dmin = np.full(len(ps), np.inf)
-        np.minimum.at(dmin, src[wall], d)
-        R = np.minimum(R, dmin)
-    R[ps.kind != FLUID] = 0.0
-    return R
 
 
 def global_rows(row_type, n_owned, row_start=0):
@@ -252,15 +204,27 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
             row_type[k] = rankine.DIRICHLET
             pin_mask[k] = True
             pinned += 1
-    mls_counts = {"quadratic": int(counts[2 + 9]), "linear": int(counts[ORDER_LINEAR + 9]),
-                  "shepard": int(counts[ORDER_SHEPARD + 9]), "kernel": int(counts[ORDER_KERNEL + 9]),
-                  "no_nodes": int(counts[ORDER_NONE + 9]), "neumann_to_interp": int(counts[19]),
-                  "inner_to_interp": int(counts[18])}
+    mls_counts = row_counts(counts)
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
                           row_type=used_type, row_of=row_of, R=R, mls_counts=mls_counts,
                           dummy_value=dval,
                           pinned=pinned, pinned_mask=pin_mask, row_start=row_start,
                           n_global=rhs.shape[0] if n_global is None else n_global)
+
+
+# the names of the kernel's counts of MLS evaluations by the order used
+MLS_COUNTED_ORDERS = {"quadratic": ORDER_QUADRATIC, "linear": ORDER_LINEAR,
+                      "shepard": ORDER_SHEPARD, "kernel": ORDER_KERNEL, "no_nodes": ORDER_NONE}
+
+
+def row_counts(counts):
+    """{name: count} of rankine.assemble_rows' counts array: the MLS evaluations by the order
+    used and the rows replaced by interpolation rows (this rank's rows)."""
+    out = {name: int(counts[rankine.COUNT_ORDER_OFFSET + order])
+           for name, order in MLS_COUNTED_ORDERS.items()}
+    out["neumann_to_interp"] = int(counts[rankine.COUNT_NEUMANN_TO_INTERP])
+    out["inner_to_interp"] = int(counts[rankine.COUNT_INNER_TO_INTERP])
+    return out
 
 
 def pressure_of_particles(ps, system, solution):

@@ -20,7 +20,8 @@ from .pressure_system import Numerics
 from .pressure import SolveStats
 from .provenance import provenance
 from .run_summary import CORRECTION_COUNTERS, RunRecord, build_summary, system_counters
-from .stepper import StageTimer, Stepper
+from .stages import StageTimer
+from .stepper import Stepper
 from .time_control import TimeControl
 
 

@@ -25,7 +25,6 @@ and every changed field at the end of the step, so that a step ends with consist
 import dataclasses
 import math
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -33,51 +32,15 @@ import numpy as np
 
 from .free_surface import make_detector
 from .kernels.neighbours import neighbour_csr
-from .kernels.probes import fluid_components
 from .kernels.sph import KERNEL_IDS
-from .parallel import Decomposition, largest_component
+from .parallel import Decomposition
 from .particles import DUMMY, FLUID, WALL
 from .stages import PARTICLE_FIELDS, Step, failure_causes, stages_for
+from .stages.checks import ProbeContext
 from .stages.fields import density_at, detect
 from .stages.projection import solve_pressure
 
 GHOST_FIELDS = PARTICLE_FIELDS + ("rho_star",)   # fields that outlive a step on the ghosts
-
-
-class StageTimer:
-    """Wall-clock seconds booked per stage name over the run."""
-
-    def __init__(self):
-        self.totals = OrderedDict()
-
-    def add(self, name, seconds):
-        self.totals[name] = self.totals.get(name, 0.0) + seconds
-
-    def as_dict(self):
-        return {k: round(v, 6) for k, v in self.totals.items()}
-
-
-class ProbeContext:
-    """What probes may use at the end of a step: particles (owned first, then ghosts), lists,
-    h, kernel id, dx, the decomposition (reductions over ranks) and the main body of the flow
-    (computed once per step on first use; collective). ``owned`` masks this rank's particles:
-    a probe sums or maximises over them and reduces over the ranks, so that every rank returns
-    the same value."""
-
-    def __init__(self, ps, nbr, h, kernel, dx, time=0.0, decomp=None):
-        self.ps, self.nbr, self.h, self.kernel, self.dx = ps, nbr, h, kernel, dx
-        self.time = time
-        self.decomp = decomp or Decomposition(None, 0.0)
-        self.owned = ps.owned_mask()
-        self._body = None
-
-    @property
-    def body(self):
-        if self._body is None:
-            fl = self.ps.kind == FLUID
-            root = fluid_components(self.ps.x, fl, self.nbr[0], self.nbr[1], 1.5 * self.dx)
-            self._body = largest_component(self.decomp, root, self.ps.gid, fl, self.owned)
-        return self._body
 
 
 @dataclass

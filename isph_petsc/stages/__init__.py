@@ -6,7 +6,7 @@ failure check: the first stage in the list (over all ranks) that left a non-fini
 the one the error message names. A new stage is a ``Stage`` subclass (stages/base.py) put at
 its place in ``STAGES``; docs/extending.md has a worked example.
 """
-from .base import PARTICLE_FIELDS, Stage, Step
+from .base import PARTICLE_FIELDS, Stage, StageTimer, Step
 from .checks import DomainCheck, Probes, RemoveLost
 from .corrections import Shift, WallGuard
 from .fields import Density, FreeSurface, Neighbours
@@ -33,4 +33,4 @@ def failure_causes(stages):
     return out
 
 
-__all__ = ["PARTICLE_FIELDS", "STAGES", "Stage", "Step", "failure_causes", "stages_for"]
+__all__ = ["PARTICLE_FIELDS", "STAGES", "Stage", "StageTimer", "Step", "failure_causes", "stages_for"]

@@ -23,6 +23,7 @@ Field names: x, u, p, free_surface (the particle set), rho_star (the stepper's s
 step's own work arrays in ``Step.arrays`` (ustar, wall_vel, near, ustar_src, ...).
 """
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -109,3 +110,18 @@ class Step:
         state = self.state
         if state.bad_stage is None and not all(np.isfinite(self.field(n)).all() for n in names):
             state.bad_stage = stage_name
+
+
+class StageTimer:
+    """Wall-clock seconds booked per stage name over the run."""
+
+    def __init__(self):
+        self.totals = OrderedDict()
+
+    def add(self, name, seconds):
+        """Books ``seconds`` under ``name``."""
+        self.totals[name] = self.totals.get(name, 0.0) + seconds
+
+    def as_dict(self):
+        """{name: seconds} rounded to the microsecond."""
+        return {k: round(v, 6) for k, v in self.totals.items()}

@@ -19,7 +19,7 @@ from isph_petsc.kernels.sph import KERNEL_IDS
 from isph_petsc.motion import Sway
 from isph_petsc.particles import FLUID, ParticleSet
 from isph_petsc.probes import WaveGauge
-from isph_petsc.stepper import ProbeContext
+from isph_petsc.stages.checks import ProbeContext
 
 DX = 0.02
 

@@ -5,7 +5,8 @@ import pytest
 
 from isph_petsc.kernels import rankine
 from isph_petsc.particles import FLUID, ParticleSet
-from isph_petsc.pressure_system import Numerics, global_rows, neighbours, rankine_radius
+from isph_petsc.pressure_system import Numerics, global_rows, neighbours
+from reference_rows import classify_rows, rankine_radius
 
 
 def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0):
@@ -71,7 +72,7 @@ def test_density_term_of_source():
 def test_fused_classification_matches_reference():
     """The numba one-pass classify_and_radius equals the plain numpy definitions."""
     from isph_petsc.geometry import assemble_scene_particles, fluid_block, rectangular_tank
-    from isph_petsc.pressure_system import R_CAP, R_FLOOR, classify_rows
+    from isph_petsc.pressure_system import R_CAP, R_FLOOR
     dx = 0.05
     fl, top = fluid_block(dx, dx, 19, 6, dx, 1000.0, jitter=0.2, keep_top_row_height=True)
     fl.free_surface[:] = top
