@@ -15,16 +15,15 @@ height and the scales use the filled sizes. Probes: p1 (the seed's sensor, right
 column at the left wall), volume; ``--probe NAME=X,Y`` adds wall-pressure sensors.
 """
 import dataclasses
+import functools
 import math
 import re
 
-import numpy as np
-
-from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.probes import ColumnHeight, FluidVolume, SurgeFront, WallPressure
 from isph_petsc.scene import Scene
+from isph_petsc.validation import dam_break as validation
 
 NAME = "dam_break"
 DESCRIPTION = ("collapsing water column (seed Sec. 6.1): preset a surge front vs Martin & Moyce, "
@@ -35,8 +34,6 @@ PRESETS = {
     "b": {"l": 1.2, "h": 0.6, "w": 5.366 * 0.6, "tank_height": 3.0 * 0.6, "t_star_end": 8.0},
 }
 PROBE_HEIGHT = 0.1833        # the seed's sensor: right wall, h1/h
-IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the record's +-0.16 noise
-FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
 SHIFTING = 2.0               # Lind et al. A: without shifting the toe clumps (rho* error 12 %)
 DT_STAR = 0.008              # the seed's fixed dt sqrt(g/h), the measured robust default
 GAMMA = 0.05                 # density-term weight: measured best of 0 / 0.01 / 0.05 / 0.1 (40x80,
@@ -77,6 +74,12 @@ def _parse_probe(text, w, top):
 
 
 def build(prm, numerics):
+    """The column of preset --preset in its tank: the fluid block on the dx lattice, the tank
+    walls with three dummy layers, probes p1 (right wall), front, column_height, volume and
+    each --probe, and the metrics (validation.dam_break.metrics). Reads preset, l, h, w,
+    tank_height [m] (each defaulting to the preset's), dx [m] (default min(l, h) / 40),
+    dt_star, probe, rho0 [kg/m^3], g [m/s^2], t_end [s], centre and n_theta; numerics: the
+    run's pressure_system.Numerics, given this case's defaults. Returns the Scene."""
     if prm["centre"] is None:
         # measured: with the MLS centre the line-pattern pressure mode of the stretched toe
         # grows (blow-up at t sqrt(g/h) ~ 0.7 in preset b, 40x80); the nodal centre keeps the
@@ -136,12 +139,10 @@ def build(prm, numerics):
     info = {"preset": prm["preset"], "l": l, "h": h, "l_requested": l_req, "h_requested": h_req,
             "w": w, "tank_height": top,
             "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": tscale, "nx": nx, "ny": ny,
-            "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": FRONT_SHIFT,
-            "impact_level": IMPACT_LEVEL}
-
-    def metrics(ps, hist):
-        return dam_break_metrics(hist, l, h, rho0, g, dx, prm["preset"])
-
+            "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": validation.FRONT_SHIFT,
+            "impact_level": validation.IMPACT_LEVEL}
+    metrics = functools.partial(validation.metrics, preset=prm["preset"], l=l, h=h, rho0=rho0,
+                                g=g)
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
                  t_end=t_end, fixed_dt=fixed_dt, courant=0.5, time_scale=tscale,
                  shifting=SHIFTING, gamma=GAMMA,
@@ -149,60 +150,3 @@ def build(prm, numerics):
                  domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
                  probes=probes, metrics=metrics, info=info,
                  warnings=[f.warning for f in (fill_l, fill_h) if f.warning])
-
-
-def impact_time(t, p, level=IMPACT_LEVEL):
-    """First time p reaches ``level`` (NaN if never)."""
-    k = np.flatnonzero(p >= level)
-    return float(t[k[0]]) if k.size else math.nan
-
-
-def front_comparison(T, Z, shift=FRONT_SHIFT, t_max=3.0):
-    """Relative deviation of the simulated front Z(T - shift) from Martin & Moyce at every
-    data point with T < t_max: {T_data: rel. error}, or None without the data."""
-    d = refdata.load(refdata.MARTIN_MOYCE)
-    if d is None or len(T) < 2:
-        return None
-    Td, Zd = d[1][:, 0], d[1][:, 1]
-    sel = (Td < t_max) & (Td - shift <= T[-1])
-    return {float(a): float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
-
-
-def dam_break_metrics(hist, l, h, rho0, g, dx, preset):
-    t = hist["time"]
-    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
-           if len(t) else 0.0}
-    if len(t) < 2:
-        return out
-    if preset == "a":
-        T = t * math.sqrt(2 * g / l)
-        Z = hist["front"] / l
-        cmp = front_comparison(T, Z)
-        out["front_Z_at_T"] = {f"{x:g}": float(np.interp(x, T, Z)) for x in (1.0, 2.0, 3.0) if x <= T[-1]}
-        out["column_H_at_T"] = {f"{x:g}": float(np.interp(x, T, hist["column_height"] / l))
-                                for x in (1.0, 2.0, 3.0) if x <= T[-1]}
-        if cmp:
-            out["front_shift_T"] = FRONT_SHIFT
-            out["front_error_rel"] = cmp
-            out["front_error_max_rel"] = float(max(abs(v) for v in cmp.values()))
-            # sensitivity to the stated shift over the customary range 0.1-0.2
-            out["front_error_max_rel_by_shift"] = {
-                f"{sh:g}": float(max(abs(v) for v in front_comparison(T, Z, shift=sh).values()))
-                for sh in (0.1, 0.15, 0.2)}
-    ts = t / math.sqrt(h / g)
-    p = hist["p1"] / (rho0 * g * h)
-    out["p1_impact_t_star"] = impact_time(ts, p)
-    win = (ts >= 3.5) & (ts <= 5.5)
-    if win.any():
-        out["p1_plateau_mean"] = float(p[win].mean())
-    out["p1_max"] = float(p.max())
-    d = refdata.load(refdata.BUCHNER)
-    if preset == "b" and d is not None:
-        td, pd = d[1][:, 0], d[1][:, 1]
-        out["record_impact_t_star"] = impact_time(td, pd)
-        out["impact_time_diff"] = out["p1_impact_t_star"] - out["record_impact_t_star"]
-        dw = (td >= 3.5) & (td <= 5.5)
-        out["record_plateau_mean"] = float(pd[dw].mean())
-        if "p1_plateau_mean" in out:
-            out["plateau_diff_rel"] = out["p1_plateau_mean"] / out["record_plateau_mean"] - 1.0
-    return out

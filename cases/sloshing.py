@@ -18,7 +18,7 @@ Presets (any of --ny --length --height --depth --a0 --period --t-end overrides t
              only add particles. p1 on the left wall 0.1 m above the bed (the seed's sensor
              height in metres). Gauge eta (probes.WaveGauge) 0.05 m from the left wall, above
              the still level d + dx/2 (the top of the still lattice's cells); metrics against
-             the record up to the first particle lost (faltinsen_comparison).
+             the record up to the first particle lost (validation.sloshing.faltinsen_comparison).
 When the tank length is not a whole number of spacings the wall rows take the nearest whole
 number (geometry.rectangular_tank, exact=False) and the fluid columns are centred between the
 walls (gaps within dx/4 of dx). With --dx (and no --ny) a fill depth that is not a whole number
@@ -31,11 +31,9 @@ and the body force -A(t) added to gravity. The two give the same pressure up to 
 numerical error (compared by bench/moving_boundaries_study.py; not a test tolerance).
 """
 import dataclasses
+import functools
 import math
 
-import numpy as np
-
-from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.motion import Sway
@@ -43,6 +41,7 @@ from isph_petsc.particles import FLUID
 from isph_petsc.pressure_system import with_case_defaults
 from isph_petsc.probes import FluidVolume, MovingWallPressure, WallPressure, WaveGauge
 from isph_petsc.scene import Scene
+from isph_petsc.validation import sloshing as validation
 
 NAME = "sloshing"
 DESCRIPTION = ("swaying tank: preset seed (Sec. 6.2, l = 0.6 m, fill 0.12 m, a0 = 0.05 m, "
@@ -82,10 +81,15 @@ DT_STAR = 0.008
 PROBE_HEIGHT = 0.1667        # seed: p1 at h1 / l on the left wall
 P1_FALTINSEN = 0.1           # faltinsen: p1 on the left wall, m above the bed
 GAUGE_X = 0.05               # faltinsen: the record's gauge, m from the left wall
-FALTINSEN_DATA = "faltinsen2000_sloshing_elevation.csv"     # in the shared data folder (refdata)
 
 
 def build(prm, numerics):
+    """The swaying tank of preset --preset: fluid block, tank walls (closed for seed) with three
+    dummy layers, the sway law, probes p1 (and the gauge eta for faltinsen) and the fluid
+    volume, and the metrics (validation.sloshing.metrics). Reads preset, ny or dx, length,
+    height, depth [m], a0 [m], period [s] (each defaulting to the preset's), frame, dt_star,
+    rho0 [kg/m^3], g [m/s^2], t_end [s], centre and n_theta; numerics: the run's
+    pressure_system.Numerics, given this case's defaults. Returns the Scene."""
     # measured (docs/design_findings.md): with the MLS centre a 42 kPa single-row spike at
     # 0.85 s (seed, ny 20); with quadratic MLS in the rows next to the free surface a
     # checkerboard pressure mode under the crowded surface near the walls (Faltinsen, ny 26:
@@ -163,194 +167,8 @@ def build(prm, numerics):
         scene.domain = (-4 * dx, L + 4 * dx, -4 * dx, 10 * H)
     scene.probes["volume"] = FluidVolume()
 
-    def metrics(ps, hist):
-        t, p = hist["time"], hist["p1"] / (rho0 * g * d)
-        out = {"p1_max_over_rho_g_d": float(np.max(p)) if len(p) else 0.0,
-               "volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)}
-        T0 = v["period"]
-        if not faltinsen:       # its p1 (0.83 rho g d at rest) never dries: no impacts to time
-            out.update(impact_periodicity(t, p, T0))
-        if faltinsen:
-            out.update(faltinsen_comparison(t, hist["eta"], hist["volume"], T0))
-            out.update(linear_reference(out, t, hist["eta"], L, d, v["a0"], T0,
-                                        pre["direction"][0], g))
-        return out
-
-    scene.metrics = metrics
+    scene.metrics = functools.partial(
+        validation.metrics, preset=prm["preset"], length=L, depth=d, a0=v["a0"],
+        period=v["period"], direction_x=pre["direction"][0],
+        gauge_x=GAUGE_X if faltinsen else None, rho0=rho0, g=g)
     return scene
-
-
-SMOOTH_S = 0.05              # [s] running mean of p1 before impacts are timed (the raw signal
-                             # carries particle-scale spikes of several rho g d in wet phases)
-IMPACT_LEVEL = 0.5           # p1 / (rho g d) that marks a wall impact on the smoothed signal
-
-
-def smoothed(t, p, window=SMOOTH_S):
-    """Running mean of p over ``window`` seconds (uniform samples, the fixed dt)."""
-    t, p = np.asarray(t, float), np.asarray(p, float)
-    if t.size < 3:
-        return p.copy()
-    n = max(1, int(round(window / float(np.median(np.diff(t))))))
-    return np.convolve(p, np.ones(n) / n, mode="same")
-
-
-def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
-    """Times at which the smoothed p1/(rho g d) rises through ``level`` after a dry phase (below
-    level/5 for at least T0/4): the wall impacts. The intervals after the first (start-up) one
-    are compared with the forcing period T0."""
-    t = np.asarray(t, float)
-    ps = smoothed(t, p)
-    out = {}
-    if t.size < 10:
-        return out
-    onsets, dry_since = [], None
-    for k in range(t.size):
-        if ps[k] < 0.2 * level:
-            dry_since = t[k] if dry_since is None else dry_since
-        elif ps[k] >= level and dry_since is not None:
-            if t[k] - dry_since >= 0.25 * T0:
-                onsets.append(float(t[k]))
-            dry_since = None
-    out["p1_impact_times"] = onsets
-    if len(onsets) >= 3:
-        iv = np.diff(onsets[1:])
-        out["p1_impact_intervals"] = [float(v) for v in np.diff(onsets)]
-        out["p1_impact_interval_mean"] = float(iv.mean())
-        out["p1_impact_interval_rel_err"] = float(iv.mean() / T0 - 1.0)
-        out["p1_impact_interval_max_rel_err"] = float(np.max(np.abs(iv / T0 - 1.0)))
-    out["p1_smoothed_max"] = float(ps.max())
-    return out
-
-
-RESAMPLE_DT = 0.002          # [s] common grid of the model and the record for the comparison
-ACCEPT = 0.10                # issue 4: amplitude and phase within 10 %
-
-
-def _lag(tg, ed, tm, eta_m, lags):
-    """The lag (from ``lags``) that maximises the normalised cross-correlation
-    C = sum a b / sqrt(sum a^2 sum b^2) of the model shifted by it, a = eta_m(t + lag), with
-    the record b = ed on the grid tg, and that C. Only the grid points where t + lag lies
-    inside the model's record count."""
-    best = (math.nan, -math.inf)
-    for lag in lags:
-        s = (tg + lag >= tm[0]) & (tg + lag <= tm[-1])
-        if np.count_nonzero(s) < 10:
-            continue
-        a, b = np.interp(tg[s] + lag, tm, eta_m), ed[s]
-        den = math.sqrt(float(np.dot(a, a) * np.dot(b, b)))
-        c = float(np.dot(a, b)) / den if den > 0 else -math.inf
-        if c > best[1]:
-            best = (float(lag), c)
-    return best
-
-
-def linear_elevation(t, x, length, depth, a0, T0, direction_x, g=9.81, modes=60):
-    """Linear potential-flow sloshing from rest (no damping): the free-surface elevation at x
-    (from the left wall) of a tank length x depth swaying as X(t) = direction_x a0 (1 - cos wt).
-    In the tank frame eta = sum over odd n of b_n(t) cos(k_n x), k_n = n pi / length, with
-        b_n'' + s_n^2 b_n = -(s_n^2 / g) c_n X''(t),  s_n^2 = g k_n tanh(k_n depth),
-    c_n = -4 length / (n pi)^2 the cosine coefficients of x (even modes are not forced), so
-        b_n = F_n / (s_n^2 - w^2) (cos wt - cos s_n t),  F_n = -(s_n^2 / g) c_n direction_x a0 w^2
-    (e.g. Faltinsen & Timokha, Sloshing, 2009, ch. 5). A reference for the model at small
-    a0 (where it must agree) and, at the Faltinsen amplitude, for how far nonlinearity and
-    dissipation move the record from it."""
-    t = np.asarray(t, float)
-    w = 2.0 * math.pi / T0
-    eta = np.zeros_like(t)
-    for n in range(1, 2 * modes, 2):
-        k = n * math.pi / length
-        s2 = g * k * math.tanh(k * depth)
-        c = -4.0 * length / (n * math.pi) ** 2
-        F = -(s2 / g) * c * direction_x * a0 * w * w
-        eta += F / (s2 - w * w) * (np.cos(w * t) - np.cos(math.sqrt(s2) * t)) * math.cos(k * x)
-    return eta
-
-
-def linear_reference(m, t, eta, length, depth, a0, T0, direction_x, g):
-    """Linear theory (linear_elevation at the record's gauge) over the span the Faltinsen
-    comparison used (m["eta_compared_span_s"]): its rms against the record's and the model's."""
-    if "eta_compared_span_s" not in m:
-        return {}
-    t0, t1 = m["eta_compared_span_s"]
-    tg = np.arange(t0, t1, RESAMPLE_DT)
-    lin = linear_elevation(tg, GAUGE_X, length, depth, a0, T0, direction_x, g)
-    rms_lin = float(np.sqrt(np.mean(lin * lin)))
-    gm = np.interp(tg, np.asarray(t, float), np.asarray(eta, float))
-    return {"eta_rms_linear_m": rms_lin,
-            "eta_rms_ratio_linear_over_data": rms_lin / m["eta_rms_data_m"],
-            "eta_rms_ratio_model_over_linear": m["eta_rms_model_m"] / rms_lin,
-            "eta_correlation_model_linear": float(np.corrcoef(gm, lin)[0, 1])}
-
-
-def faltinsen_comparison(t, eta, volume, T0):
-    """faltinsen_metrics up to the first particle lost (volume below its initial value): fluid
-    that left through a wall makes the rest of the record no result."""
-    lost = np.flatnonzero(np.asarray(volume) < volume[0]) if len(volume) else []
-    if len(lost) == 0:
-        return faltinsen_metrics(t, eta, T0)
-    n = max(int(lost[0]), 1)
-    out = {"eta_compared_until_first_loss_s": float(t[n - 1])}
-    out.update(faltinsen_metrics(t[:n], eta[:n], T0))
-    return out
-
-
-def faltinsen_metrics(t, eta, T0):
-    """The elevation eta(t) against Faltinsen et al. (2000). Both are interpolated linearly on
-    a common grid (RESAMPLE_DT) over the span where both exist, [t_d0, min(t_d1, t[-1])],
-    t[-1] being the last sample before the first non-finite eta, if any (eta_finite_until_s):
-      eta_rms_ratio        rms(eta_model) / rms(eta_data) over the span (record amplitude)
-      eta_range_ratio      per forcing period [k T0, (k+1) T0) inside the span: the model's
-                           (max - min) / the data's; _mean and _max_dev (max |ratio - 1|)
-      eta_phase_lag_T      lag / T0 of the model behind the data (> 0: late) that maximises
-                           the normalised cross-correlation of eta_model(t + lag) with
-                           eta_data(t) (_lag), lags in [-T0/2, T0/2] in grid steps;
-                           eta_correlation: its maximum (1 for identical shapes)
-      eta_phase_lag_T_per_period   the same lag within each period window
-      eta_mean_offset      mean(eta_model - eta_data) [m] over the span
-      eta_at_t0            the gauge's reading at t = 0 (still water: the still-level check)
-    and acceptance: |eta_rms_ratio - 1| and |eta_phase_lag_T| below ACCEPT."""
-    t, eta = np.asarray(t, float), np.asarray(eta, float)
-    out = {"eta_at_t0": float(eta[0]) if len(eta) else math.nan}
-    d = refdata.load(FALTINSEN_DATA)
-    if d is None or len(t) < 10:
-        return out
-    td, ed = d[1][:, 0], d[1][:, 1]
-    bad = np.flatnonzero(~np.isfinite(eta))
-    if bad.size:                       # a dry gauge or a blown-up run: the finite part only
-        out["eta_nonfinite_samples"] = int(bad.size)
-        out["eta_finite_until_s"] = float(t[bad[0]])
-        t, eta = t[: bad[0]], eta[: bad[0]]
-        if len(t) < 10:
-            return out
-    t1 = min(td[-1], t[-1])
-    if t1 - td[0] < T0:
-        return out
-    tg = np.arange(td[0], t1, RESAMPLE_DT)
-    gm, gd = np.interp(tg, t, eta), np.interp(tg, td, ed)
-    rms = lambda a: float(np.sqrt(np.mean(a * a)))
-    out["eta_compared_span_s"] = [float(tg[0]), float(tg[-1])]
-    out["eta_rms_model_m"], out["eta_rms_data_m"] = rms(gm), rms(gd)
-    out["eta_rms_ratio"] = rms(gm) / rms(gd)
-    out["eta_mean_offset"] = float(np.mean(gm - gd))
-    ratios, lags_k = [], []
-    step = RESAMPLE_DT
-    lags = np.arange(-0.5 * T0, 0.5 * T0 + 0.5 * step, step)
-    for k in range(int(t1 / T0)):
-        w = (tg >= k * T0) & (tg < (k + 1) * T0)
-        if np.count_nonzero(w) < 10:
-            continue
-        ratios.append(float(np.ptp(gm[w]) / np.ptp(gd[w])))
-        lags_k.append(_lag(tg[w], gd[w], t, eta, lags)[0] / T0)
-    if ratios:
-        r = np.array(ratios)
-        out["eta_range_ratio_per_period"] = ratios
-        out["eta_range_ratio_mean"] = float(r.mean())
-        out["eta_range_ratio_max_dev"] = float(np.max(np.abs(r - 1.0)))
-        out["eta_phase_lag_T_per_period"] = lags_k
-    lag, c = _lag(tg, gd, t, eta, lags)
-    out["eta_phase_lag_T"] = lag / T0
-    out["eta_correlation"] = c
-    out["eta_acceptance"] = {
-        "amplitude_rms_within_10pct": bool(abs(out["eta_rms_ratio"] - 1.0) < ACCEPT),
-        "phase_within_10pct_T": bool(abs(lag / T0) < ACCEPT)}
-    return out

@@ -21,11 +21,11 @@ Resolution: --ny particles over the depth d (dx = d / ny). Fluid particles fill 
 d + dx/2 (the particles' cells) and the gauges report eta above it.
 """
 import dataclasses
+import functools
 import math
 
 import numpy as np
 
-from isph_petsc import refdata
 from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import (assemble_scene_particles, polygon_walls, polyline_signed_distance,
                                  segment_normals)
@@ -34,12 +34,12 @@ from isph_petsc.particles import FLUID, WALL, ParticleSet
 from isph_petsc.pressure_system import with_case_defaults
 from isph_petsc.probes import FluidVolume, WallPressure, WaveGauge
 from isph_petsc.scene import Scene
+from isph_petsc.validation import solitary_wave as validation
 
 NAME = "solitary_wave"
 DESCRIPTION = ("piston-generated solitary wave on a plane beach (seed Sec. 6.3: a/h = 0.15, "
                "d/h = 0.25, 15-degree slope; grilli: shoaling on 1:34.7 against gauges)")
 GRILLI_GAUGES = {"g1": 20.96, "g3": 22.55, "g5": 23.68, "g7": 24.68, "g9": 25.91}   # x/h0 from toe
-GRILLI_T_START = {"g1": 37.0, "g3": 37.5, "g5": 39.35, "g7": 41.333, "g9": 41.7}    # mask (data README)
 PRESETS = {
     # h: slope height (the seed's length scale); lengths in m
     "seed": {"h": 1.0, "a": 0.15, "d": 0.25, "length": 10.0, "slope_deg": 15.0, "toe": None,
@@ -79,6 +79,13 @@ def _pick(prm, pre, name):
 
 
 def build(prm, numerics):
+    """The wave tank of preset --preset: fluid lattice below the still level, the fixed bed,
+    slope and end wall (geometry.polygon_walls), the Goring piston's moving wall row with its
+    sweep over the bed, probes p1 on the slope, the gauges and the fluid volume, and the
+    metrics (validation.solitary_wave.metrics). Reads preset, ny, a, d, length [m],
+    slope_deg [degrees] (each defaulting to the preset's), dx, dt_star, rho0 [kg/m^3],
+    g [m/s^2], t_end [s], centre and n_theta; numerics: the run's pressure_system.Numerics,
+    given this case's defaults. Returns the Scene."""
     pre = PRESETS[prm["preset"]]
     # nodal centre and 4 circle points (as the dam break and sloshing); linear MLS next to the
     # free surface only for grilli, measured per preset: on the 1:34.7 beach the shoreline
@@ -177,123 +184,6 @@ def build(prm, numerics):
                   info=info)
     scene.wall_motion = [(moving, law)]
     scene.sweep = (n + foot, swept)
-
-    def metrics(ps, hist):
-        return solitary_metrics(hist, prm["preset"], a, d, law, gauges, toe, g, rho0)
-
-    scene.metrics = metrics
+    scene.metrics = functools.partial(validation.metrics, preset=prm["preset"], a=a, d=d,
+                                      law=law, gauges=gauges, toe=toe, g=g, rho0=rho0)
     return scene
-
-
-def sech2_fit(t, eta):
-    """Least-squares fit eta ~ A sech^2(K (t - t0)) over the samples above 10 % of the peak
-    around the peak: (A, K, t0, rms residual), or None with too few samples."""
-    ok = np.isfinite(eta)
-    t, eta = t[ok], eta[ok]
-    if t.size < 8:
-        return None
-    k0 = int(np.argmax(eta))
-    A0 = eta[k0]
-    if A0 <= 0:
-        return None
-    lo = k0
-    while lo > 0 and eta[lo - 1] > 0.1 * A0:
-        lo -= 1
-    hi = k0
-    while hi < eta.size - 1 and eta[hi + 1] > 0.1 * A0:
-        hi += 1
-    tt, ee = t[lo:hi + 1], eta[lo:hi + 1]
-    if tt.size < 6:
-        return None
-    from scipy.optimize import curve_fit
-    half = tt[ee > 0.5 * A0]
-    K0 = 1.76 / max(half[-1] - half[0], 1e-9) if half.size > 1 else 1.0
-    f = lambda x, A, K, t0: A / np.cosh(K * (x - t0)) ** 2
-    try:
-        (A, K, t0), _ = curve_fit(f, tt, ee, p0=(A0, K0, t[k0]), maxfev=5000)
-    except RuntimeError:
-        return None
-    res = float(np.sqrt(np.mean((f(tt, A, K, t0) - ee) ** 2)))
-    return float(A), float(abs(K)), float(t0), res
-
-
-def solitary_metrics(hist, preset, a, d, law, gauges, toe, g, rho0=1000.0):
-    t = hist["time"]
-    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
-           if len(t) else 0.0}
-    if len(t) < 10:
-        return out
-    p1 = hist["p1"]
-    out["p1_max_over_rho_g_d"] = float(np.nanmax(p1) / (rho0 * g * d)) if np.isfinite(p1).any() else 0.0
-    per = {}
-    for k, xg in gauges.items():
-        eta = hist[k]
-        if not np.isfinite(eta).any():
-            continue
-        # the incident wave only: until 3/(k c) after Goring's crest would pass (sech^2(3) = 0.01),
-        # before the wave reflected from the beach comes back
-        if xg < toe:
-            win = t <= (xg + law.lam) / law.c + 3.0 / (law.k * law.c)
-        else:
-            win = np.ones(t.shape, bool)
-        if not np.isfinite(eta[win]).any():
-            continue
-        tw, ew = t[win], eta[win]
-        r = {"x": float(xg), "eta_max_over_a": float(np.nanmax(ew) / a),
-             "t_peak": float(tw[int(np.nanargmax(ew))]),
-             "t_peak_theory": float((xg + law.lam) / law.c)}
-        if xg < toe:
-            fit = sech2_fit(tw, ew)
-            if fit is not None:
-                A, K, t0, res = fit
-                # theory: eta(x, t) = a sech^2(k (x - c t)) -> K = k c in time
-                r.update({"fit_amplitude_over_a": A / a, "fit_K_over_kc": K / (law.k * law.c),
-                          "fit_rms_residual_over_a": res / a})
-        per[k] = r
-    out["gauges"] = per
-    if preset == "seed":
-        flat = [v for k, v in per.items() if gauges[k] < toe]
-        if flat:
-            out["amplitude_error_max_rel"] = float(max(abs(v["eta_max_over_a"] - 1.0) for v in flat))
-    if preset == "grilli":
-        out.update(grilli_comparison(t, hist, d, g, per, a))
-    return out
-
-
-def grilli_comparison(t, hist, h0, g, per, a):
-    """Peak eta/h0 per gauge against Grilli et al. (1994), the model's time shifted so that its
-    g0 peak (the incident crest, ``per`` from solitary_metrics) falls on the record's g0 peak."""
-    d0 = refdata.load("grilli1994_solitary_shoaling_1to35_gauge0.csv")
-    d1 = refdata.load("grilli1994_solitary_shoaling_1to35_gauges1to9.csv")
-    if d0 is None or d1 is None or "g0" not in per:
-        return {}
-    ts = np.asarray(t) / math.sqrt(h0 / g)
-    t0_data = float(d0[1][np.argmax(d0[1][:, 1]), 0])
-    shift = t0_data - per["g0"]["t_peak"] / math.sqrt(h0 / g)
-    out = {"grilli_time_shift_t_star": shift,
-           "grilli_g0_peak_data": float(d0[1][:, 1].max()),
-           "grilli_g0_peak_model": float(per["g0"]["eta_max_over_a"] * a / h0)}
-    cols = d1[0]
-    errs = {}
-    for k, t_start in GRILLI_T_START.items():
-        col = cols.index(f"eta_over_h0_{k}")
-        td, ed = d1[1][:, 0], d1[1][:, col]
-        m = td >= t_start
-        if not m.any() or k not in hist:
-            continue
-        peak_d = float(ed[m].max())
-        tpk_d = float(td[m][np.argmax(ed[m])])
-        # the model's peak within 4 of the record's (aligned) peak time: the incident crest, not
-        # a later reflection from the end wall
-        win = np.abs(ts + shift - tpk_d) <= 4.0
-        eta = np.where(win, hist[k] / h0, np.nan)
-        if not np.isfinite(eta).any():
-            continue
-        peak_m = float(np.nanmax(eta))
-        tpk_m = float(ts[int(np.nanargmax(eta))] + shift)
-        errs[k] = {"peak_data": peak_d, "peak_model": peak_m, "peak_rel_err": peak_m / peak_d - 1.0,
-                   "t_peak_data": tpk_d, "t_peak_model": tpk_m}
-    out["grilli_gauges"] = errs
-    if errs:
-        out["grilli_peak_err_max_rel"] = float(max(abs(v["peak_rel_err"]) for v in errs.values()))
-    return out

@@ -17,6 +17,7 @@ Two robustness variants (bench/stress.py):
   row; it must fall freely, y(t) = Y - g t^2 / 2 (probes droplet_x, droplet_y), until it meets
   the water. The side walls are raised above it.
 """
+import functools
 import math
 import re
 
@@ -26,6 +27,7 @@ from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.particles import FLUID
 from isph_petsc.scene import Scene
+from isph_petsc.validation import still_water as validation
 
 NAME = "still_water"
 DESCRIPTION = "hydrostatic tank, seed Sec. 5: p = rho g (h - y), checks the pressure solver"
@@ -47,6 +49,12 @@ PARAMS = (
 
 
 def build(prm, numerics):
+    """The tank of still water: the fluid lattice (jittered with --jitter) whose top row is the
+    free surface (none with --closed), the tank walls (a roof with --closed) with three dummy
+    layers, the droplet if any, the probe p_probe (the seed's Table 4 particle) and, with a
+    droplet, droplet_x and droplet_y [m], and the metrics (validation.still_water.metrics).
+    Reads ny, length [m], depth [m], jitter, seed, closed, droplet, dx, rho0 [kg/m^3],
+    g [m/s^2] and t_end [s]; numerics: the run's pressure_system.Numerics. Returns the Scene."""
     h, L_req = prm["depth"], prm["length"]
     dx = h / prm["ny"]
     if prm["dx"] is not None:
@@ -82,29 +90,11 @@ def build(prm, numerics):
     ps = assemble_scene_particles(parts + [tank])
     drop_gid = int(nx * prm["ny"]) if drop is not None else None
 
-    def p_exact(x):
-        return rho0 * g * (h - x[:, 1])
-
     def probe_index(ps):
         f = np.flatnonzero(ps.kind == FLUID)
         # the fluid particle nearest to (L/2, dx): the seed's Table 4 point
         d = (ps.x[f, 0] - 0.5 * L) ** 2 + (ps.x[f, 1] - dx) ** 2
         return f[np.argmin(d)]
-
-    def metrics(ps, history=None):
-        f = ps.kind == FLUID
-        if drop_gid is not None:
-            f &= ps.gid != drop_gid
-        i = probe_index(ps)
-        dp = ps.p[f] - p_exact(ps.x[f])
-        if closed:                     # sealed: the pressure is defined up to a constant
-            dp -= dp.mean()
-        err = np.abs(dp)
-        return {"p_probe_over_rho_g": float(ps.p[i] / (rho0 * g)),
-                "p_probe_exact_over_rho_g": float(h - ps.x[i, 1]),
-                "probe_position": [float(ps.x[i, 0]), float(ps.x[i, 1])],
-                "p_error_max_rel": float(err.max() / (rho0 * g * h)),
-                "p_error_rms_rel": float(np.sqrt(np.mean(err ** 2)) / (rho0 * g * h))}
 
     probes = {"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])}
     if drop is not None:
@@ -119,6 +109,8 @@ def build(prm, numerics):
             "analytic": "p = rho0 g (depth - y)" + (" + const" if closed else "")}
     if drop is not None:
         info.update(droplet=list(drop), droplet_gid=drop_gid)
+    metrics = functools.partial(validation.metrics, probe_index=probe_index, depth=h, rho0=rho0,
+                                g=g, closed=closed, droplet_gid=drop_gid)
     return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=0.0,
                  t_end=prm["t_end"] or 0.0, metrics=metrics, free_surface="fixed",
                  time_scale=float(np.sqrt(h / g)), probes=probes, info=info,

@@ -9,6 +9,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def data_dir():
+    """The shared data folder: $ISPH_PETSC_DATA if it is a folder, else ../shared/data beside
+    the checkout if it is one, else None."""
     for d in (os.environ.get("ISPH_PETSC_DATA"), os.path.join(os.path.dirname(ROOT), "shared", "data")):
         if d and os.path.isdir(d):
             return d
@@ -34,5 +36,9 @@ def load(name):
     return header, a[np.argsort(a[:, 0], kind="stable")]
 
 
-MARTIN_MOYCE = "martin_moyce_1952_front_a2.25in.csv"
-BUCHNER = "buchner2002_zhou_dambreak_wall_pressure.csv"
+# the references the validation modules (isph_petsc.validation) compare with
+MARTIN_MOYCE = "martin_moyce_1952_front_a2.25in.csv"            # dam-break front, Z against T
+BUCHNER = "buchner2002_zhou_dambreak_wall_pressure.csv"          # dam-break wall pressure
+FALTINSEN = "faltinsen2000_sloshing_elevation.csv"               # sloshing elevation eta(t) [m]
+GRILLI_G0 = "grilli1994_solitary_shoaling_1to35_gauge0.csv"      # solitary wave, gauge 0
+GRILLI_G1_9 = "grilli1994_solitary_shoaling_1to35_gauges1to9.csv"   # gauges 1, 3, 5, 7, 9

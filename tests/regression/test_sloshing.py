@@ -14,6 +14,7 @@ import pytest
 from conftest import run_cli
 from isph_petsc import refdata
 from isph_petsc.cases import sloshing
+from isph_petsc.validation import sloshing as validation
 from isph_petsc.config import COMMON_PARAMS, parse_params
 from isph_petsc.motion import Sway
 from isph_petsc.runner import numerics_from
@@ -102,24 +103,24 @@ def test_presets_and_overrides():
 
 def test_faltinsen_metrics_on_the_record():
     """The comparison's figures on the record itself, scaled and delayed."""
-    d = refdata.load(sloshing.FALTINSEN_DATA)
+    d = refdata.load(refdata.FALTINSEN)
     if d is None:
         pytest.skip("shared data folder not found")
     td, ed = d[1][:, 0], d[1][:, 1]
     t = np.arange(0.0, 10.0, 0.002)
     eta = np.interp(t, td, ed)
-    m = sloshing.faltinsen_metrics(t, eta, 1.3)
+    m = validation.faltinsen_metrics(t, eta, 1.3)
     assert m["eta_rms_ratio"] == pytest.approx(1.0, abs=1e-3)
     assert m["eta_phase_lag_T"] == pytest.approx(0.0, abs=0.002)
     assert m["eta_correlation"] == pytest.approx(1.0, abs=1e-4)
     assert np.allclose(m["eta_range_ratio_per_period"], 1.0, atol=1e-2)
-    m = sloshing.faltinsen_metrics(t, 1.2 * eta, 1.3)             # 20 % larger
+    m = validation.faltinsen_metrics(t, 1.2 * eta, 1.3)           # 20 % larger
     assert m["eta_rms_ratio"] == pytest.approx(1.2, abs=1e-3)
     assert np.allclose(m["eta_range_ratio_per_period"], 1.2, atol=1e-2)
     assert m["eta_phase_lag_T"] == pytest.approx(0.0, abs=0.002)
-    m = sloshing.faltinsen_metrics(t + 0.13, eta, 1.3)            # 10 % of T late
+    m = validation.faltinsen_metrics(t + 0.13, eta, 1.3)          # 10 % of T late
     assert m["eta_phase_lag_T"] == pytest.approx(0.1, abs=0.002)
-    m = sloshing.faltinsen_metrics(t + 0.2, 1.25 * eta, 1.3)
+    m = validation.faltinsen_metrics(t + 0.2, 1.25 * eta, 1.3)
     assert m["eta_acceptance"] == {"amplitude_rms_within_10pct": False,
                                    "phase_within_10pct_T": False}
 
@@ -146,7 +147,7 @@ def test_linear_sloshing_reference_solves_its_modal_equations():
             y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             b.append(y[0])
         ref += np.array(b) * np.cos(k * 0.05)
-    eta = sloshing.linear_elevation(t, 0.05, L, h, a0, T0, -1.0, g, modes=4)
+    eta = validation.linear_elevation(t, 0.05, L, h, a0, T0, -1.0, g, modes=4)
     assert np.max(np.abs(eta - ref)) < 1e-6 * np.max(np.abs(ref))
     # quasi-static limit: with T0 = 60 s against T1 = 1.67 s the forced part of every mode is
     # the tank-frame hydrostatic tilt eta = -X''(t) (x - l/2) / g. Its cos(wt) amplitude over
@@ -156,7 +157,7 @@ def test_linear_sloshing_reference_solves_its_modal_equations():
     ws = 2.0 * np.pi / T0s
     ts = np.linspace(0.0, T0s, 60001)
     for xi in (0.05, 0.4, 1.2):
-        lin = sloshing.linear_elevation(ts, xi, L, h, a0, T0s, -1.0, g, modes=400)
+        lin = validation.linear_elevation(ts, xi, L, h, a0, T0s, -1.0, g, modes=400)
         amp = 2.0 / T0s * np.trapz(lin * np.cos(ws * ts), ts)
         qs = -(-1.0) * a0 * ws * ws * (xi - L / 2) / g
         assert amp == pytest.approx(qs, rel=0.03)
@@ -168,7 +169,8 @@ def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
     impacts: a physical quantity, not only invariants. The interval between impacts must match
     the forcing period (../shared/data/README.md, "Sloshing"); the criterion is the one
     bench/validate.py states for every resolution: each interval after the start-up one within
-    10 % of T0 (the phase tolerance of the Faltinsen comparison, cases/sloshing.py ACCEPT).
+    10 % of T0 (the phase tolerance of the Faltinsen comparison, ACCEPT in
+    isph_petsc/validation/sloshing.py).
     Measured here: 5.8 % at ny 8, 1.9 % at ny 10, 0.6 % at ny 50."""
     out = tmp_path / "seed.h5"
     p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "6", "--output", str(out),
@@ -177,5 +179,5 @@ def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
     s = json.loads((tmp_path / "seed.summary.json").read_text())
     m = s["metrics"]
     assert len(m["p1_impact_times"]) >= 4, m["p1_impact_times"]
-    assert m["p1_impact_interval_max_rel_err"] <= sloshing.ACCEPT, m["p1_impact_intervals"]
+    assert m["p1_impact_interval_max_rel_err"] <= validation.ACCEPT, m["p1_impact_intervals"]
     assert s["time_stepping"]["lost_particles"] == 0

@@ -12,8 +12,8 @@ import pytest
 import numpy as np
 
 from conftest import run_cli
-from isph_petsc.geometry import polyline_signed_distance, segment_normals
 from isph_petsc.motion import GoringPiston
+from isph_petsc.polyline_walls import polyline_signed_distance, segment_normals
 
 
 def test_wave_maker_invariants(tmp_path):
@@ -47,7 +47,8 @@ def test_wave_maker_invariants(tmp_path):
         x, k = last["position"][...], last["kind"][...]
         piston = (k == 1) & (x[:, 1] > 0.25 * dx) & (np.abs(x[:, 0] - law.position(last.attrs["time"])) < 1e-9)
         assert piston.sum() >= int(2.5 * d / dx) - 1
-    # its figures (plot_waves): the gauges against the solitary-wave theory, and the snapshots
+    # its figures (isph_petsc/validation/solitary_wave.py): the gauges against the
+    # solitary-wave theory, and the snapshots
     q = run_cli(["plot", str(out), "--out", str(tmp_path / "fig")])
     assert q.returncode == 0, q.stderr
     from matplotlib.image import imread

@@ -1,14 +1,16 @@
 """Figures name the run they show: every figure of `isph-petsc plot` carries a footer with the
 commit and date of the run, read from the output file's /meta provenance (bench/validate.py
-publishes these figures)."""
+publishes these figures); and the plot finds each case's figures by the case's name
+(isph_petsc.validation)."""
 import json
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402
 
-from isph_petsc.plot import save_figure  # noqa: E402
+from isph_petsc.figures import save_figure  # noqa: E402
 
 
 class FakeMeta:
@@ -31,3 +33,20 @@ def test_an_output_without_provenance_gets_no_footer(tmp_path):
     fig.subplots()
     save_figure(fig, tmp_path / "y.png", {"meta": Old()})
     assert fig.texts == []
+
+
+def test_every_case_finds_its_figures_and_metrics_by_name():
+    """`isph-petsc plot` finds a case's figures through the validation registry by the case's
+    name; a file of a case without a validation module gets the probe histories."""
+    from isph_petsc import validation
+    from isph_petsc.cases import CASE_MODULES
+    from isph_petsc.figures import probe_histories
+    from isph_petsc.plot import case_figures
+    assert set(validation.names()) == set(CASE_MODULES)
+    for name in CASE_MODULES:
+        mod = validation.load(name)
+        assert callable(mod.metrics) and mod.FIGURES and all(map(callable, mod.FIGURES))
+        assert case_figures(name) == mod.FIGURES
+    assert case_figures("?") == (probe_histories,)
+    with pytest.raises(KeyError):
+        validation.load("no_such_case")

@@ -1,0 +1,162 @@
+"""The dam break against its records (Zheng et al. 2017, Sec. 6.1): the surge front of preset a
+against Martin & Moyce (1952), the right-wall pressure p1 of preset b against Buchner (2002)
+(refdata.MARTIN_MOYCE, refdata.BUCHNER): the case's metrics and figures."""
+import math
+
+import numpy as np
+
+from .. import refdata
+from ..figures import snapshot_panels
+
+IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the record's +-0.16 noise
+FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
+PLATEAU = (3.5, 5.5)         # the window of t sqrt(g/h) over which the wall pressure is averaged
+PRESSURE_SMOOTH = 0.1        # running mean of the wall pressure in the figure, in t sqrt(g/h)
+
+
+def impact_time(t, p, level=IMPACT_LEVEL):
+    """The first time of ``t`` (any unit) at which p (p/(rho g h)) reaches ``level``; NaN if
+    it never does."""
+    k = np.flatnonzero(p >= level)
+    return float(t[k[0]]) if k.size else math.nan
+
+
+def front_comparison(T, Z, shift=FRONT_SHIFT, t_max=3.0):
+    """Relative deviation of the simulated front Z(T - shift) from Martin & Moyce at every
+    data point with T < t_max (Z = front / l, T = t sqrt(2g/l)): {T_data: rel. error}, or
+    None without the data."""
+    d = refdata.load(refdata.MARTIN_MOYCE)
+    if d is None or len(T) < 2:
+        return None
+    Td, Zd = d[1][:, 0], d[1][:, 1]
+    sel = (Td < t_max) & (Td - shift <= T[-1])
+    return {float(a): float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
+
+
+def _front_metrics(t, hist, l, g):
+    """Preset a: the front Z = front / l and the residual column H / l at T = 1, 2, 3 and the
+    front's deviation from Martin & Moyce (front_comparison), also for shifts 0.1 ... 0.2."""
+    T = t * math.sqrt(2 * g / l)
+    Z = hist["front"] / l
+    cmp = front_comparison(T, Z)
+    out = {"front_Z_at_T": {f"{x:g}": float(np.interp(x, T, Z)) for x in (1.0, 2.0, 3.0)
+                            if x <= T[-1]},
+           "column_H_at_T": {f"{x:g}": float(np.interp(x, T, hist["column_height"] / l))
+                             for x in (1.0, 2.0, 3.0) if x <= T[-1]}}
+    if cmp:
+        out["front_shift_T"] = FRONT_SHIFT
+        out["front_error_rel"] = cmp
+        out["front_error_max_rel"] = float(max(abs(v) for v in cmp.values()))
+        # sensitivity to the stated shift over the customary range 0.1-0.2
+        out["front_error_max_rel_by_shift"] = {
+            f"{sh:g}": float(max(abs(v) for v in front_comparison(T, Z, shift=sh).values()))
+            for sh in (0.1, 0.15, 0.2)}
+    return out
+
+
+def metrics(particles, hist, *, preset, l, h, rho0, g):
+    """The run's checks from the probe history (the particles are not read): the volume change;
+    preset a the front against Martin & Moyce; p1 / (rho g h) (column height h [m], width l
+    [m], rho0 [kg/m^3], g [m/s^2]): its impact time in t sqrt(g/h), its mean over PLATEAU and
+    its maximum; preset b the same of the Buchner record and the differences."""
+    t = hist["time"]
+    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
+           if len(t) else 0.0}
+    if len(t) < 2:
+        return out
+    if preset == "a":
+        out.update(_front_metrics(t, hist, l, g))
+    ts = t / math.sqrt(h / g)
+    p = hist["p1"] / (rho0 * g * h)
+    out["p1_impact_t_star"] = impact_time(ts, p)
+    win = (ts >= PLATEAU[0]) & (ts <= PLATEAU[1])
+    if win.any():
+        out["p1_plateau_mean"] = float(p[win].mean())
+    out["p1_max"] = float(p.max())
+    d = refdata.load(refdata.BUCHNER)
+    if preset == "b" and d is not None:
+        td, pd = d[1][:, 0], d[1][:, 1]
+        out["record_impact_t_star"] = impact_time(td, pd)
+        out["impact_time_diff"] = out["p1_impact_t_star"] - out["record_impact_t_star"]
+        dw = (td >= PLATEAU[0]) & (td <= PLATEAU[1])
+        out["record_plateau_mean"] = float(pd[dw].mean())
+        if "p1_plateau_mean" in out:
+            out["plateau_diff_rel"] = out["p1_plateau_mean"] / out["record_plateau_mean"] - 1.0
+    return out
+
+
+def wall_pressure_figure(run):
+    """Every wall-pressure probe p / (rho g h) against t sqrt(g/h), raw and smoothed, with the
+    Buchner record (preset b) and the plateau window: [path of stem_pressure_probe.png]."""
+    if not run.has_history:
+        return []
+    info, rho0, g = run.info, run.rho0, run.g
+    h = float(info["h"])
+    pr = run.probes
+    ts = run.time / np.sqrt(h / g)
+    preset = info.get("preset")
+    fig, ax = run.plt.subplots(figsize=(7.5, 3.8))
+    for k in pr:
+        if k in ("time", "front", "column_height", "volume"):
+            continue
+        pk = pr[k][...] / (rho0 * g * h)
+        ax.plot(ts, pk, lw=0.6, alpha=0.6, label=f"ISPH_R {k}")
+        if ts.size > 10:
+            # the same running mean over 0.1 in t sqrt(g/h) one would apply to the record
+            w = max(1, int(round(PRESSURE_SMOOTH / max(np.median(np.diff(ts)), 1e-12))))
+            ax.plot(ts, np.convolve(pk, np.ones(w) / w, mode="same"), lw=1.4,
+                    label=f"{k}, running mean over 0.1")
+    d = refdata.load(refdata.BUCHNER)
+    if d is not None and preset == "b":
+        ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=3, mfc="none", label="Buchner (2002) record")
+    ax.set_xlabel("t sqrt(g/h)")
+    ax.set_ylabel("p / (rho g h)")
+    ax.set_xlim(0, max(ts.max(), 1e-9))
+    ax.axvspan(*PLATEAU, color="0.92", zorder=-1, label="plateau window")
+    ax.legend(fontsize=8)
+    ax.set_title(f"dam break ({preset}): wall pressure, {info.get('resolution', '')}")
+    return [run.save(fig, "pressure_probe")]
+
+
+def front_figure(run):
+    """The surge front Z = x / l and the residual column H / l against T = t sqrt(2g/l), with
+    Martin & Moyce and the front shifted by the stated shift (preset a):
+    [path of stem_front.png]."""
+    if not run.has_history:
+        return []
+    info, g = run.info, run.g
+    l = float(info["l"])
+    pr = run.probes
+    preset = info.get("preset")
+    T = run.time * np.sqrt(2 * g / l)
+    fig, ax = run.plt.subplots(1, 2, figsize=(10, 3.8))
+    ax[0].plot(T, pr["front"][...] / l, "b-", lw=1.2, label="ISPH_R front")
+    d = refdata.load(refdata.MARTIN_MOYCE)
+    if d is not None and preset == "a":
+        shift = float(info.get("front_shift_T", 0.0))
+        ax[0].plot(T + shift, pr["front"][...] / l, "c--", lw=1,
+                   label=f"ISPH_R shifted by {shift:g} in T")
+        ax[0].plot(d[1][:, 0], d[1][:, 1], "ko", ms=4, mfc="none", label="Martin & Moyce (1952)")
+        ax[0].set_xlim(0, max(T.max() + shift, 3.5))
+        ax[0].set_ylim(0, 1.3 * float(np.nanmax(pr["front"][...] / l)))
+    ax[0].set_xlabel("T = t sqrt(2g/l)")
+    ax[0].set_ylabel("Z = x / l")
+    ax[1].plot(T, pr["column_height"][...] / l, "b-", lw=1.2, label="ISPH_R residual column")
+    ax[1].set_xlabel("T = t sqrt(2g/l)")
+    ax[1].set_ylabel("H / l")
+    for a in ax:
+        a.legend(fontsize=8)
+        a.grid(alpha=0.3)
+    fig.suptitle(f"dam break ({preset}): surge front and column height")
+    return [run.save(fig, "front")]
+
+
+def snapshots(run):
+    """Pressure p / (rho g h) at up to six snapshot times: [path of stem_snapshots.png]."""
+    if not run.has_history:
+        return []
+    return snapshot_panels(run, float(run.info["h"]), f"dam break ({run.info.get('preset')}): "
+                           "pressure")
+
+
+FIGURES = (wall_pressure_figure, front_figure, snapshots)
