@@ -14,15 +14,14 @@ height and the scales use the filled sizes. Probes: p1 (the seed's sensor, right
 0.1833 h), front (/probes/front, from the left wall, spray excluded), column_height (residual
 column at the left wall), volume; ``--probe NAME=X,Y`` adds wall-pressure sensors.
 """
-import dataclasses
 import functools
 import math
 import re
 
-from isph_petsc.config import ConfigError, Param
+from isph_petsc.config import ConfigError, Param, n_theta_for_centre
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.probes import ColumnHeight, FluidVolume, SurgeFront, WallPressure
-from isph_petsc.scene import Scene
+from isph_petsc.scene import Scene, scene_settings
 from isph_petsc.validation import dam_break as validation
 
 NAME = "dam_break"
@@ -34,10 +33,20 @@ PRESETS = {
     "b": {"l": 1.2, "h": 0.6, "w": 5.366 * 0.6, "tank_height": 3.0 * 0.6, "t_star_end": 8.0},
 }
 PROBE_HEIGHT = 0.1833        # the seed's sensor: right wall, h1/h
-SHIFTING = 2.0               # Lind et al. A: without shifting the toe clumps (rho* error 12 %)
 DT_STAR = 0.008              # the seed's fixed dt sqrt(g/h), the measured robust default
-GAMMA = 0.05                 # density-term weight: measured best of 0 / 0.01 / 0.05 / 0.1 (40x80,
-                             # bench/results/dam_break_sweep.md): p1 noise 0.16 against 0.35
+# the common parameters whose default this case chooses (config.case_parameters):
+DEFAULTS = {
+    # measured: with the MLS centre the line-pattern pressure mode of the stretched toe grows
+    # (blow-up at t sqrt(g/h) ~ 0.7 in preset b, 40x80); the nodal centre keeps the rows'
+    # diagonal (docs/design_findings.md)
+    "centre": "nodal",
+    "n_theta": n_theta_for_centre,
+    # density-term weight: measured best of 0 / 0.01 / 0.05 / 0.1 (40x80,
+    # bench/results/dam_break_sweep.md): p1 noise 0.16 against 0.35
+    "gamma": 0.05,
+    "shifting": 2.0,         # Lind et al. A: without shifting the toe clumps (rho* error 12 %)
+    "nu": 1e-6,              # water [m^2/s]
+}
 PARAMS = (
     Param("preset", str, "b", "the seed's case: a (front) or b (wall pressure)", choices=("a", "b")),
     Param("l", float, None, "column width [m] (default: the preset's)", minimum=0.0, unit=" m"),
@@ -78,17 +87,8 @@ def build(prm, numerics):
     walls with three dummy layers, probes p1 (right wall), front, column_height, volume and
     each --probe, and the metrics (validation.dam_break.metrics). Reads preset, l, h, w,
     tank_height [m] (each defaulting to the preset's), dx [m] (default min(l, h) / 40),
-    dt_star, probe, rho0 [kg/m^3], g [m/s^2], t_end [s], centre and n_theta; numerics: the
-    run's pressure_system.Numerics, given this case's defaults. Returns the Scene."""
-    if prm["centre"] is None:
-        # measured: with the MLS centre the line-pattern pressure mode of the stretched toe
-        # grows (blow-up at t sqrt(g/h) ~ 0.7 in preset b, 40x80); the nodal centre keeps the
-        # rows' diagonal (docs/design_findings.md)
-        numerics = dataclasses.replace(numerics, centre="nodal")
-    if prm["n_theta"] is None and numerics.centre == "nodal":
-        # measured (manufactured Poisson, n = 80): with the nodal centre 4 circle points give
-        # 5.3e-4 against 5.1e-4 with 8, at half the cost of the dominant stage
-        numerics = dataclasses.replace(numerics, n_theta=4)
+    dt_star, probe, rho0 [kg/m^3], g [m/s^2], t_end [s] and the run settings (scene_settings);
+    numerics: the run's pressure_system.Numerics. Returns the Scene."""
     pre = PRESETS[prm["preset"]]
     l_req = prm["l"] if prm["l"] is not None else pre["l"]
     h_req = prm["h"] if prm["h"] is not None else pre["h"]
@@ -143,9 +143,8 @@ def build(prm, numerics):
             "impact_level": validation.IMPACT_LEVEL}
     metrics = functools.partial(validation.metrics, preset=prm["preset"], l=l, h=h, rho0=rho0,
                                 g=g)
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
-                 t_end=t_end, fixed_dt=fixed_dt, courant=0.5, time_scale=tscale,
-                 shifting=SHIFTING, gamma=GAMMA,
+    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, **scene_settings(prm),
                  snapshot_every=t_end / 40.0 if t_end > 0 else None,
                  domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
                  probes=probes, metrics=metrics, info=info,

@@ -30,17 +30,16 @@ velocity into the Neumann condition; p1 and eta move with the tank. --frame tank
 and the body force -A(t) added to gravity. The two give the same pressure up to the
 numerical error (compared by bench/moving_boundaries_study.py; not a test tolerance).
 """
-import dataclasses
 import functools
 import math
 
-from isph_petsc.config import ConfigError, Param
+from isph_petsc.boundaries import WallGroup
+from isph_petsc.config import ConfigError, Param, n_theta_for_centre
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.motion import Sway
 from isph_petsc.particles import FLUID
-from isph_petsc.pressure_system import with_case_defaults
 from isph_petsc.probes import FluidVolume, MovingWallPressure, WallPressure, WaveGauge
-from isph_petsc.scene import Scene
+from isph_petsc.scene import Scene, scene_settings
 from isph_petsc.validation import sloshing as validation
 
 NAME = "sloshing"
@@ -78,6 +77,13 @@ PARAMS = (
 # (Courant ~1 in the run-up jets) broke up from t = 1.9 s (u_max 22 m/s, 4,200 of 12,500
 # particles free by 3 s) while ny 20 ran the 7 s; ny 30 with 0.008 * 20/30 ran cleanly
 DT_STAR = 0.008
+# the common parameters whose default this case chooses (config.case_parameters). Measured
+# (docs/design_findings.md): with the MLS centre a 42 kPa single-row spike at 0.85 s (seed,
+# ny 20); with quadratic MLS in the rows next to the free surface a checkerboard pressure mode
+# under the crowded surface near the walls (Faltinsen, ny 26: first spike 0.81 s, blow-up
+# 1.9 s); nodal centre + linear surface rows run the record
+DEFAULTS = {"centre": "nodal", "n_theta": n_theta_for_centre, "surface_mls": "linear",
+            "gamma": 0.05, "shifting": 2.0, "nu": 1e-6}
 PROBE_HEIGHT = 0.1667        # seed: p1 at h1 / l on the left wall
 P1_FALTINSEN = 0.1           # faltinsen: p1 on the left wall, m above the bed
 GAUGE_X = 0.05               # faltinsen: the record's gauge, m from the left wall
@@ -88,15 +94,8 @@ def build(prm, numerics):
     dummy layers, the sway law, probes p1 (and the gauge eta for faltinsen) and the fluid
     volume, and the metrics (validation.sloshing.metrics). Reads preset, ny or dx, length,
     height, depth [m], a0 [m], period [s] (each defaulting to the preset's), frame, dt_star,
-    rho0 [kg/m^3], g [m/s^2], t_end [s], centre and n_theta; numerics: the run's
-    pressure_system.Numerics, given this case's defaults. Returns the Scene."""
-    # measured (docs/design_findings.md): with the MLS centre a 42 kPa single-row spike at
-    # 0.85 s (seed, ny 20); with quadratic MLS in the rows next to the free surface a
-    # checkerboard pressure mode under the crowded surface near the walls (Faltinsen, ny 26:
-    # first spike 0.81 s, blow-up 1.9 s); nodal centre + linear surface rows run the record
-    numerics = with_case_defaults(numerics, prm, centre="nodal", surface_linear=True)
-    if prm["n_theta"] is None and numerics.centre == "nodal":
-        numerics = dataclasses.replace(numerics, n_theta=4)
+    rho0 [kg/m^3], g [m/s^2], t_end [s] and the run settings (scene_settings); numerics: the
+    run's pressure_system.Numerics. Returns the Scene."""
     pre = PRESETS[prm["preset"]]
     v = {k: prm[k] if prm[k] is not None else pre[k] for k in PRESET_KEYS}
     L, H, d_req = v["length"], v["height"], v["depth"]
@@ -145,30 +144,37 @@ def build(prm, numerics):
             "frame": prm["frame"], "ny": ny, "nx": nx, "fluid_x0": x0, "probe_p1": [0.0, y1]}
     if faltinsen:
         info.update({"probe_eta": [GAUGE_X, y_still], "still_level": y_still})
-    scene = Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
-                  t_end=t_end, time_scale=tscale, shifting=2.0, gamma=0.05,
-                  fixed_dt=(prm["dt_star"] if prm["dt_star"] is not None
-                            else DT_STAR * min(1.0, pre["ny"] / ny)) * tscale,
-                  snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info,
-                  warnings=[fill.warning] if fill is not None and fill.warning else [])
     if prm["frame"] == "inertial":
-        scene.wall_motion = [(ps.kind != FLUID, law)]      # the whole tank, rigidly
-        scene.probes = {"p1": MovingWallPressure(0.0, y1, law)}
+        walls = (WallGroup(ps.kind != FLUID, law, "tank"),)     # the whole tank, rigidly
+        body_force = None
+        probes = {"p1": MovingWallPressure(0.0, y1, law)}
         if faltinsen:
-            scene.probes["eta"] = WaveGauge(GAUGE_X, y_still, law)
+            probes["eta"] = WaveGauge(GAUGE_X, y_still, law)
         # the box the swaying tank sweeps: a particle leaving it went through a wall (removed)
-        sweep = 2.0 * abs(v["a0"]) * law.e[0]
-        scene.domain = (min(0.0, sweep) - 4 * dx, L + max(0.0, sweep) + 4 * dx, -4 * dx, 10 * H)
+        swept = 2.0 * abs(v["a0"]) * law.e[0]
+        domain = (min(0.0, swept) - 4 * dx, L + max(0.0, swept) + 4 * dx, -4 * dx, 10 * H)
     else:
-        scene.body_force = lambda t: tuple(-law.state(t)[2])
-        scene.probes = {"p1": WallPressure(0.0, y1)}
+        walls = ()
+        body_force = functools.partial(_frame_force, law)
+        probes = {"p1": WallPressure(0.0, y1)}
         if faltinsen:
-            scene.probes["eta"] = WaveGauge(GAUGE_X, y_still)
-        scene.domain = (-4 * dx, L + 4 * dx, -4 * dx, 10 * H)
-    scene.probes["volume"] = FluidVolume()
-
-    scene.metrics = functools.partial(
+            probes["eta"] = WaveGauge(GAUGE_X, y_still)
+        domain = (-4 * dx, L + 4 * dx, -4 * dx, 10 * H)
+    probes["volume"] = FluidVolume()
+    metrics = functools.partial(
         validation.metrics, preset=prm["preset"], length=L, depth=d, a0=v["a0"],
         period=v["period"], direction_x=pre["direction"][0],
         gauge_x=GAUGE_X if faltinsen else None, rho0=rho0, g=g)
-    return scene
+    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None
+                else DT_STAR * min(1.0, pre["ny"] / ny)) * tscale
+    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, time_scale=tscale, fixed_dt=fixed_dt, **scene_settings(prm),
+                 snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info,
+                 wall_groups=walls, body_force=body_force, domain=domain, probes=probes,
+                 metrics=metrics, warnings=[fill.warning] if fill is not None and fill.warning
+                 else [])
+
+
+def _frame_force(law, t):
+    """The tank frame's body force per unit mass -A(t) [m/s^2] of the sway law."""
+    return tuple(-law.state(t)[2])

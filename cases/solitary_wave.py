@@ -20,20 +20,19 @@ Resolution: --ny particles over the depth d (dx = d / ny). Fluid particles fill 
 (i dx, j dx), j = 1..ny, at least 0.7 dx inside the walls, so the still surface is at
 d + dx/2 (the particles' cells) and the gauges report eta above it.
 """
-import dataclasses
 import functools
 import math
 
 import numpy as np
 
-from isph_petsc.config import ConfigError, Param
+from isph_petsc.boundaries import SweepingCorner, WallGroup
+from isph_petsc.config import ConfigError, Param, n_theta_for_centre
 from isph_petsc.geometry import (assemble_scene_particles, polygon_walls, polyline_signed_distance,
                                  segment_normals)
 from isph_petsc.motion import GoringPiston
 from isph_petsc.particles import FLUID, WALL, ParticleSet
-from isph_petsc.pressure_system import with_case_defaults
 from isph_petsc.probes import FluidVolume, WallPressure, WaveGauge
-from isph_petsc.scene import Scene
+from isph_petsc.scene import Scene, scene_settings
 from isph_petsc.validation import solitary_wave as validation
 
 NAME = "solitary_wave"
@@ -52,8 +51,16 @@ PRESETS = {
                "slope_deg": math.degrees(math.atan(1.0 / 34.7)), "toe": 20.0 * 0.44,
                "ny": 12, "t_star_end": 58.0, "dt_star": 0.016, "dt_ny": 20, "gauges": None},
 }
-SHIFTING = 2.0
-GAMMA = 0.05
+# the common parameters whose default this case chooses (config.case_parameters): the nodal
+# centre and 4 circle points (as the dam break and sloshing); linear MLS next to the free
+# surface only for grilli, measured per preset: on the 1:34.7 beach the shoreline wedge,
+# thinner than 2 dx over 70 dx, threw particles at 10-25 m/s with quadratic rows and put
+# spurious peaks on the slope gauges; on the seed's 15-degree beach the quadratic rows kept
+# more of the wave (ny 18: peak 0.911 a at x = 4 m against 0.886 linear) and lost fewer
+# particles in the run-down (15 against 130)
+DEFAULTS = {"centre": "nodal", "n_theta": n_theta_for_centre,
+            "surface_mls": lambda params: "linear" if params["preset"] == "grilli" else "same",
+            "gamma": 0.05, "shifting": 2.0, "nu": 1e-6}
 FLUID_WALL_GAP = 0.7     # fluid lattice points closer than this many dx to a wall are left out
 
 PARAMS = (
@@ -84,19 +91,9 @@ def build(prm, numerics):
     sweep over the bed, probes p1 on the slope, the gauges and the fluid volume, and the
     metrics (validation.solitary_wave.metrics). Reads preset, ny, a, d, length [m],
     slope_deg [degrees] (each defaulting to the preset's), dx, dt_star, rho0 [kg/m^3],
-    g [m/s^2], t_end [s], centre and n_theta; numerics: the run's pressure_system.Numerics,
-    given this case's defaults. Returns the Scene."""
+    g [m/s^2], t_end [s] and the run settings (scene_settings); numerics: the run's
+    pressure_system.Numerics. Returns the Scene."""
     pre = PRESETS[prm["preset"]]
-    # nodal centre and 4 circle points (as the dam break and sloshing); linear MLS next to the
-    # free surface only for grilli, measured per preset: on the 1:34.7 beach the shoreline
-    # wedge, thinner than 2 dx over 70 dx, threw particles at 10-25 m/s with quadratic rows and
-    # put spurious peaks on the slope gauges; on the seed's 15-degree beach the quadratic rows
-    # kept more of the wave (ny 18: peak 0.911 a at x = 4 m against 0.886 linear) and lost fewer
-    # particles in the run-down (15 against 130)
-    numerics = with_case_defaults(numerics, prm, centre="nodal",
-                                  surface_linear=prm["preset"] == "grilli")
-    if prm["n_theta"] is None and numerics.centre == "nodal":
-        numerics = dataclasses.replace(numerics, n_theta=4)
     a, d = _pick(prm, pre, "a"), _pick(prm, pre, "d")
     alpha = math.radians(_pick(prm, pre, "slope_deg"))
     g, rho0 = prm["g"], prm["rho0"]
@@ -130,7 +127,7 @@ def build(prm, numerics):
     fixed = polygon_walls(verts, dx, n_dummy=3, rho0=rho0, fluid_side="left",
                           fluid_point=(0.5 * toe, 0.5 * d))
     # the piston: a vertical row down to the bed, its foot (x_p, 0) a corner with the piston
-    # and bed face normals; the bed particles it passes become the foot's dummies (Scene.sweep)
+    # and bed face normals; the bed particles it passes become the foot's dummies (boundaries.SweepingCorner)
     piston = polygon_walls(np.array([[0.0, piston_top], [0.0, 0.0]]), dx, n_dummy=3, rho0=rho0,
                            fluid_side="left", fluid_point=(0.5 * toe, 0.5 * d))
     foot = int(np.flatnonzero((piston.kind == WALL) & (np.abs(piston.x[:, 1]) < 1e-12))[0])
@@ -177,13 +174,11 @@ def build(prm, numerics):
             "ny": ny, "probe_p1": [toe + h1 / math.tan(alpha), h1], "gauges": gauges,
             "still_level": y_still, "piston_stroke": law.stroke, "piston_k": law.k,
             "celerity": law.c, "depth": d, "n_fluid_lattice": n}
-    scene = Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=1e-6,
-                  t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, shifting=SHIFTING,
-                  gamma=GAMMA, snapshot_every=t_end / 50.0 if t_end > 0 else None,
-                  domain=(-4 * dx, length + 4 * dx, -4 * dx, 3.0 * top), probes=probes,
-                  info=info)
-    scene.wall_motion = [(moving, law)]
-    scene.sweep = (n + foot, swept)
-    scene.metrics = functools.partial(validation.metrics, preset=prm["preset"], a=a, d=d,
-                                      law=law, gauges=gauges, toe=toe, g=g, rho0=rho0)
-    return scene
+    metrics = functools.partial(validation.metrics, preset=prm["preset"], a=a, d=d, law=law,
+                                gauges=gauges, toe=toe, g=g, rho0=rho0)
+    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, **scene_settings(prm),
+                 snapshot_every=t_end / 50.0 if t_end > 0 else None,
+                 domain=(-4 * dx, length + 4 * dx, -4 * dx, 3.0 * top), probes=probes,
+                 info=info, wall_groups=(WallGroup(moving, law, "piston"),),
+                 sweep=SweepingCorner(n + foot, swept), metrics=metrics)

@@ -26,11 +26,14 @@ import numpy as np
 from isph_petsc.config import ConfigError, Param
 from isph_petsc.geometry import assemble_scene_particles, fluid_block, lattice_fill, rectangular_tank
 from isph_petsc.particles import FLUID
-from isph_petsc.scene import Scene
+from isph_petsc.scene import Scene, scene_settings
 from isph_petsc.validation import still_water as validation
 
 NAME = "still_water"
 DESCRIPTION = "hydrostatic tank, seed Sec. 5: p = rho g (h - y), checks the pressure solver"
+# the common parameters whose default this case chooses (config.case_parameters): the seed's
+# fixed top row as the free surface
+DEFAULTS = {"free_surface": "fixed"}
 PARAMS = (
     Param("ny", int, 50, "particles over the depth (the seed's Ny); dx = depth/ny", minimum=2,
           min_inclusive=True, maximum=2000),
@@ -111,8 +114,8 @@ def build(prm, numerics):
         info.update(droplet=list(drop), droplet_gid=drop_gid)
     metrics = functools.partial(validation.metrics, probe_index=probe_index, depth=h, rho0=rho0,
                                 g=g, closed=closed, droplet_gid=drop_gid)
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g), nu=0.0,
-                 t_end=prm["t_end"] or 0.0, metrics=metrics, free_surface="fixed",
+    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=prm["t_end"] or 0.0, metrics=metrics, **scene_settings(prm),
                  time_scale=float(np.sqrt(h / g)), probes=probes, info=info,
                  warnings=[fill.warning] if fill.warning else [])
 

@@ -24,8 +24,9 @@ from .parallel import parent_gids
 from .particles import ParticleSet
 from .paths import GuardedFile, WriteError, agree, os_error_info
 
+# 3: the parameters saved resolved (the case's defaults filled in; 2: None for "the case's")
 # 2: /steps lost_particles per step (1: a running total), rescued solves keep PETSc's reason
-FORMAT = "isph_petsc-checkpoint-2"
+FORMAT = "isph_petsc-checkpoint-3"
 _ARRAYS = ("x", "kind", "vol", "gid", "u", "p", "rho", "normal", "face_normals", "offset",
            "free_surface")
 
@@ -224,9 +225,8 @@ class ResumePoint:
         self.x_start = x_start[np.isin(built.gid, self.particles.gid)]
         self.time, self.step = float(saved["time"]), int(saved["step"])
         # the motion laws' warm-start state (a piston's last position solve)
-        for (_, law), warm in zip(scene.wall_motion or (), saved["laws"]):
-            if warm is not None:
-                law.set_warm_state(warm)
+        for group, warm in zip(scene.wall_groups, saved["laws"]):
+            group.set_warm_state(warm)
 
     def meta(self):
         """The output's /meta entries naming the restart."""
@@ -253,8 +253,7 @@ def save_run(path, run, t_now, step, next_snapshot):
     """Writes the checkpoint of ``run`` (a runner.Run) at step ``step``, t = ``t_now`` s
     (collective)."""
     stepper, record = run.stepper, run.record
-    laws = [law.warm_state() if hasattr(law, "warm_state") else None
-            for _, law in (run.scene.wall_motion or ())]
+    laws = [group.warm_state() for group in run.scene.wall_groups]
     write(path, run.decomp, stepper.particles, stepper.nbr_x,
           {"case": run.case.NAME, "version": run.meta["version"], "time": t_now, "step": step,
            "ranks": run.comm.getSize(), "parameters": run.params,

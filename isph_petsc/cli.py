@@ -11,8 +11,8 @@ import os
 import sys
 import time
 
-from .config import (COMMON_PARAMS, ConfigError, config_tokens, flags_with_values, parse_params,
-                     read_config)
+from .config import (ConfigError, case_parameters, config_tokens, flags_with_values, read_config,
+                     resolve)
 from .petsc_setup import split_petsc_args
 
 RUN_FLAGS = {"--output", "--summary", "--restart", "--checkpoint-interval", "--retry-half-dt"}
@@ -37,68 +37,64 @@ def _err(msg, code=2):
     return code
 
 
-def _case_params(case):
-    return tuple(COMMON_PARAMS) + tuple(case.PARAMS)
-
-
-# a parameter whose default is the case's (None): where its resolved value sits in the scene
-_RESOLVED = {"dx": "dx", "t_end": "t_end", "gamma": "gamma", "courant": "courant", "dt": "fixed_dt",
-             "nu": "nu", "shifting": "shifting", "gradient": "gradient", "free_slip": "free_slip",
-             "clamp_negative_pressure": "clamp_negative_pressure",
-             "free_surface": "free_surface", "snapshot_every": "snapshot_every"}
-_RESOLVED_NUMERICS = {"n_theta": "n_theta", "centre": "centre",
-                      "waterline_dirichlet": "waterline_dirichlet"}
+# a parameter the case derives from its geometry (default None): where its value sits in the
+# scene the case builds with every default
+_DERIVED = {"dx": "dx", "t_end": "t_end", "dt": "fixed_dt", "snapshot_every": "snapshot_every"}
 
 
 def case_defaults(case):
-    """{parameter: the value a run that leaves it unset uses} for the parameters whose default
-    is the case's, from the scene the case builds with every default."""
-    from .config import parse_params
+    """{parameter: the value a run that leaves it unset uses}: the resolved configuration's
+    values (the case's DEFAULTS and rules) and, for the values the case derives from its
+    geometry, those of the scene it builds with every default."""
     from .runner import build_scene
-    params_def = _case_params(case)
-    scene = build_scene(case, parse_params(params_def, [], case.NAME))
-    out = {}
-    for p in params_def:
-        if p.default is not None:
-            continue
-        if p.name in _RESOLVED:
-            out[p.name] = getattr(scene, _RESOLVED[p.name])
-        elif p.name in _RESOLVED_NUMERICS:
-            out[p.name] = getattr(scene.numerics, _RESOLVED_NUMERICS[p.name])
-        elif p.name == "surface_mls":
-            out[p.name] = "linear" if scene.numerics.surface_linear else "same"
-        elif p.name in scene.info:
-            out[p.name] = scene.info[p.name]
+    config = resolve(case)
+    out = dict(config.params)
+    derived = [name for name, v in out.items() if v is None]
+    if derived:
+        scene = build_scene(case, config)
+        for name in derived:
+            if name in _DERIVED:
+                out[name] = getattr(scene, _DERIVED[name])
+            elif name in scene.info:
+                out[name] = scene.info[name]
     return out
 
 
 def _show(name, v):
+    """A default as `isph-petsc cases` prints it."""
     if v is None:
         return {"dt": "adaptive", "snapshot_every": "t_end/40"}.get(name, "none")
+    if isinstance(v, tuple) and not v:
+        return "none"
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
+def print_case(case):
+    """The case's name, description and parameters with the default values a run uses."""
+    print(f"{case.NAME}: {case.DESCRIPTION}")
+    resolved = case_defaults(case)
+    for p in case_parameters(case):
+        shown = _show(p.name, resolved.get(p.name))
+        extra = f" [{'|'.join(map(str, p.choices))}]" if p.choices else ""
+        print(f"    {p.flag:<14} {p.type.__name__:<6} default {shown:<10} {p.help}{extra}")
+
+
+RUN_OPTIONS_HELP = (
+    "run options: --output FILE.h5 (default results/CASE.h5), --summary FILE.json (default "
+    "beside the output), --checkpoint-interval SECONDS (simulated; default t_end/10, 0 = none; "
+    "written to FILE.checkpoint.h5), --restart FILE.checkpoint.h5, --retry-half-dt N (a step "
+    "that blows up or whose solve fails is taken again with half the dt, up to N times; "
+    "default 0), --config FILE.toml (a run file: case = \"NAME\" and the tables [params], "
+    "[run], [petsc]; flags given on the command line override it), --quiet; plus any PETSc "
+    "option, e.g. -ksp_type bcgs -pc_type jacobi")
+
+
 def cmd_cases():
+    """`isph-petsc cases`: every case with its parameters and their default values."""
     from .cases import all_cases
     for case in all_cases():
-        print(f"{case.NAME}: {case.DESCRIPTION}")
-        resolved = case_defaults(case)
-        for p in _case_params(case):
-            if p.default is not None:
-                d = p.default
-            elif p.name in resolved:
-                d = _show(p.name, resolved[p.name])
-            else:
-                d = "none"
-            extra = f" [{'|'.join(map(str, p.choices))}]" if p.choices else ""
-            print(f"    {p.flag:<14} {p.type.__name__:<6} default {d!s:<10} {p.help}{extra}")
-    print("run options: --output FILE.h5 (default results/CASE.h5), --summary FILE.json "
-          "(default beside the output), --checkpoint-interval SECONDS (simulated; default "
-          "t_end/10, 0 = none; written to FILE.checkpoint.h5), --restart FILE.checkpoint.h5, "
-          "--retry-half-dt N (a step that blows up or whose solve fails is taken again with half "
-          "the dt, up to N times; default 0), --config FILE.toml (a run file: case = \"NAME\" and "
-          "the tables [params], [run], [petsc]; flags given on the command line override it), "
-          "--quiet; plus any PETSc option, e.g. -ksp_type bcgs -pc_type jacobi")
+        print_case(case)
+    print(RUN_OPTIONS_HELP)
     return 0
 
 
@@ -149,7 +145,7 @@ def cmd_run(argv):
     except KeyError:
         return _err(f"unknown case {name!r}{origin}; the cases are: {', '.join(CASE_MODULES)} "
                     "(isph-petsc cases lists their parameters)")
-    params_def = _case_params(case)
+    params_def = case_parameters(case)
     app, petsc = split_petsc_args(argv[1:], flags_with_values(params_def) | RUN_FLAGS)
     if cfg is not None:
         # the file's entries first: the command line's flags come later and override them
@@ -175,13 +171,14 @@ def cmd_run(argv):
         elif tok == "--quiet":
             run_opts["quiet"] = True
         elif tok in ("--help", "-h"):
-            cmd_cases()
+            print_case(case)
+            print(RUN_OPTIONS_HELP)
             return 0
         else:
             rest.append(tok)
         i += 1
     try:
-        params = parse_params(params_def, rest, name)
+        config = resolve(case, rest)
         out = run_opts["output"]
         if not out.endswith((".h5", ".hdf5")):
             raise ConfigError(f"--output {out!r}: give a file name ending in .h5")
@@ -220,7 +217,7 @@ def cmd_run(argv):
     from .runner import run
     from .time_control import SimulationError
     try:
-        s = run(case, params, out, summary, quiet=run_opts["quiet"], restart=restart,
+        s = run(case, config, out, summary, quiet=run_opts["quiet"], restart=restart,
                 checkpoint_interval=chk, retry_half_dt=retry)
     except ConfigError as e:
         return _err(str(e))

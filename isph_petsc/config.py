@@ -1,10 +1,12 @@
 """Run parameters: declared per case as ``Param`` objects, parsed from ``--name value`` flags and
 validated at the door with one clear message naming the value and the fix (ConfigError, exit 2).
 """
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence
+from types import MappingProxyType
+from typing import Any, Mapping, Optional, Sequence
 
 
 class ConfigError(ValueError):
@@ -29,8 +31,34 @@ NUMERICS_DEFAULTS = {
 }
 
 
+# The run's physics and time-stepping defaults, the one source for the command line
+# (COMMON_PARAMS) and scene.Scene: what a case that does not choose otherwise (its DEFAULTS) gets.
+RUN_DEFAULTS = {
+    "gamma": 0.01,               # weight of the density term in the mixed source (seed Eq. 12)
+    "courant": 0.5,              # adaptive dt <= courant dx / |u|max
+    "nu": 0.0,                   # kinematic viscosity [m^2/s]
+    "shifting": 0.0,             # Lind et al. shifting coefficient A (0 = off)
+    "gradient": "corrected",     # pressure gradient of the correction step
+    "free_slip": True,           # walls lend the fluid's tangential u* to the source
+    "clamp_negative_pressure": False,
+    "free_surface": "mixed",     # free-surface detector (free_surface.STRATEGIES)
+}
+
+
+def n_theta_for_centre(params):
+    """The circle points a case with the nodal centre defaults to: 4, against
+    NUMERICS_DEFAULTS' 8 with the MLS centre. Measured (manufactured Poisson, n = 80): with
+    the nodal centre 4 points give an error of 5.3e-4 against 5.1e-4 with 8, at half the cost
+    of the dominant stage."""
+    return 4 if params["centre"] == "nodal" else NUMERICS_DEFAULTS["n_theta"]
+
+
 @dataclass(frozen=True)
 class Param:
+    """One run parameter: its name (the flag is --name with _ for -), type, default, help text
+    and the checks a given value must pass (choices, bounds, unit for the messages). A default
+    may be a rule: a function of the other resolved parameters (resolve evaluates it); None
+    means the case derives the value from its geometry (the help says how)."""
     name: str                      # python name; the flag is --name with _ replaced by -
     type: type
     default: Any
@@ -44,9 +72,11 @@ class Param:
 
     @property
     def flag(self):
+        """The command-line flag, --name with - for _."""
         return "--" + self.name.replace("_", "-")
 
     def convert(self, text):
+        """The value of ``text`` given for this parameter, checked; ConfigError if bad."""
         if self.type is bool:
             low = str(text).lower()
             if low in ("1", "true", "yes", "on"):
@@ -62,6 +92,7 @@ class Param:
         return self.check(v)
 
     def check(self, v):
+        """``v`` if it passes the choices and bounds, else ConfigError naming the fix."""
         if self.choices is not None and v not in self.choices:
             raise ConfigError(f"{self.flag} {v!r}: must be one of {', '.join(map(str, self.choices))}")
         if isinstance(v, float) and not math.isfinite(v):
@@ -87,47 +118,51 @@ COMMON_PARAMS = (
           minimum=0.9, maximum=2.0, min_inclusive=True),
     Param("r_factor", float, NUMERICS_DEFAULTS["r_factor"], "Rankine radius R_i / mean "
           "6-neighbour distance", minimum=0.2, maximum=1.0, min_inclusive=True),
-    Param("n_theta", int, None, "quadrature points on the Rankine circle (default: the "
-          "case's)", minimum=4,
+    Param("n_theta", int, NUMERICS_DEFAULTS["n_theta"], "quadrature points on the Rankine "
+          "circle", minimum=4,
           min_inclusive=True, maximum=64),
     Param("mls", str, NUMERICS_DEFAULTS["mls"], "interpolation F_j",
           choices=("quadratic", "linear", "shepard", "kernel")),
-    Param("gamma", float, None, "weight of the density term in the mixed source (seed Eq. 12; "
-          "default: the case's)", minimum=0.0, maximum=0.3, min_inclusive=True),
+    Param("gamma", float, RUN_DEFAULTS["gamma"], "weight of the density term in the mixed "
+          "source (seed Eq. 12)", minimum=0.0, maximum=0.3, min_inclusive=True),
     Param("equilibrate", bool, NUMERICS_DEFAULTS["equilibrate"], "row equilibration before the "
           "KSP"),
-    Param("centre", str, None, "centre term of the Rankine rows: the MLS-interpolated value or "
-          "the nodal p_i (default: the case's)", choices=("mls", "nodal")),
-    Param("surface_mls", str, None, "MLS order of the inner rows within 2h of the free surface: "
-          "linear, or the same as --mls (default: the case's)", choices=("linear", "same")),
-    Param("waterline_dirichlet", bool, None, "wall particles at or above the water line (nearest "
-          "fluid particle on the free surface) get p = 0 (default off; measured in docs/design_findings.md)"),
-    Param("courant", float, None, "adaptive dt <= courant dx/|u|max (default: the case's)",
-          minimum=0.0, maximum=2.0),
+    Param("centre", str, NUMERICS_DEFAULTS["centre"], "centre term of the Rankine rows: the "
+          "MLS-interpolated value or the nodal p_i", choices=("mls", "nodal")),
+    Param("surface_mls", str, "linear" if NUMERICS_DEFAULTS["surface_linear"] else "same",
+          "MLS order of the inner rows within 2h of the free surface: linear, or the same as "
+          "--mls", choices=("linear", "same")),
+    Param("waterline_dirichlet", bool, NUMERICS_DEFAULTS["waterline_dirichlet"], "wall "
+          "particles at or above the water line (nearest fluid particle on the free surface) "
+          "get p = 0 (measured in docs/design_findings.md)"),
+    Param("courant", float, RUN_DEFAULTS["courant"], "adaptive dt <= courant dx/|u|max (given, "
+          "it switches a case's fixed step to the adaptive one)", minimum=0.0, maximum=2.0),
     Param("dt", float, None, "fixed time step [s] instead of the adaptive one", minimum=0.0,
           unit=" s"),
-    Param("nu", float, None, "kinematic viscosity [m^2/s] (default: the case's); 0 drops the "
-          "viscosity stage", minimum=0.0, min_inclusive=True),
-    Param("shifting", float, None, "particle shifting coefficient A (Lind et al. 2012; 0 = off, "
-          "the default; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
-    Param("gradient", str, None, "pressure-gradient form of the correction step (default: "
-          "the case's)", choices=("corrected", "mls")),
-    Param("free_slip", bool, None, "walls lend the fluid's tangential u* to the pressure "
-          "source (default true)"),
-    Param("clamp_negative_pressure", bool, None, "use max(p, 0) in the pressure gradient "
-          "(default: the case's)"),
-    Param("free_surface", str, None, "free-surface detector (default: the case's)",
+    Param("nu", float, RUN_DEFAULTS["nu"], "kinematic viscosity [m^2/s]; 0 drops the viscosity "
+          "stage", minimum=0.0, min_inclusive=True),
+    Param("shifting", float, RUN_DEFAULTS["shifting"], "particle shifting coefficient A (Lind "
+          "et al. 2012; 0 = off; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
+    Param("gradient", str, RUN_DEFAULTS["gradient"], "pressure-gradient form of the correction "
+          "step", choices=("corrected", "mls")),
+    Param("free_slip", bool, RUN_DEFAULTS["free_slip"], "walls lend the fluid's tangential u* "
+          "to the pressure source"),
+    Param("clamp_negative_pressure", bool, RUN_DEFAULTS["clamp_negative_pressure"], "use "
+          "max(p, 0) in the pressure gradient"),
+    Param("free_surface", str, RUN_DEFAULTS["free_surface"], "free-surface detector",
           choices=("mixed", "density", "fixed")),
     Param("snapshot_every", float, None, "simulated time between particle snapshots [s] "
           "(default t_end/40)", minimum=0.0, unit=" s"),
 )
 
 
-def parse_params(params, args, case_name):
-    """{name: value} from ``--flag value`` / ``--flag=value`` tokens; defaults for the rest.
-    Unknown flags and missing values raise ConfigError."""
+def parse_params(params, args, case_name, given=None):
+    """{name: value} from ``--flag value`` / ``--flag=value`` tokens; defaults for the rest
+    (a rule default left as it is: resolve evaluates it). Unknown flags and missing values
+    raise ConfigError. ``given``: a set that receives the names given."""
     by_flag = {p.flag: p for p in params}
     out = {p.name: p.default for p in params}
+    given = set() if given is None else given
     i = 0
     while i < len(args):
         tok = args[i]
@@ -146,12 +181,51 @@ def parse_params(params, args, case_name):
             out[p.name] = tuple(out[p.name]) + (p.convert(val),)
         else:
             out[p.name] = p.convert(val)
+        given.add(p.name)
         i += 1
     return out
 
 
 def flags_with_values(params):
+    """The flags that take a value (every parameter's)."""
     return {p.flag for p in params}
+
+
+def case_parameters(case):
+    """The parameters ``case`` takes: COMMON_PARAMS with the case's own defaults (its DEFAULTS,
+    data or rules), then the case's PARAMS."""
+    own = getattr(case, "DEFAULTS", {})
+    common = tuple(dataclasses.replace(p, default=own[p.name]) if p.name in own else p
+                   for p in COMMON_PARAMS)
+    return common + tuple(case.PARAMS)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A run's parameters, resolved once (resolve) and frozen: ``params`` maps every parameter
+    of the case to the value the run uses (None only where the case derives it from its
+    geometry, as the parameter's help says), ``given`` names those set by the run file or the
+    command line."""
+    case: str
+    params: Mapping
+    given: frozenset
+
+    def as_dict(self):
+        """The parameters as a plain dict (for JSON: the summary, /meta, checkpoints)."""
+        return dict(self.params)
+
+
+def resolve(case, tokens=()):
+    """The RunConfig of ``case`` for the parameter tokens (the run file's first, then the
+    command line's): the case's defaults, then the tokens, then the rule defaults evaluated
+    on the result."""
+    params_def = case_parameters(case)
+    given = set()
+    values = parse_params(params_def, list(tokens), case.NAME, given)
+    for p in params_def:
+        if callable(values[p.name]):
+            values[p.name] = values[p.name](values)
+    return RunConfig(case.NAME, MappingProxyType(values), frozenset(given))
 
 
 # ---------------------------------------------------------------------------------------------

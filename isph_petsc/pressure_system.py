@@ -4,7 +4,6 @@ Glue between the ParticleSet and the numba kernels: classifies rows, sets the Ra
 R_i, computes wall Neumann data and dummy elimination values, assembles the equilibrated CSR
 rows and checks that every connected block has a Dirichlet row.
 """
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,8 +15,8 @@ from .kernels.mls import (MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, OR
                           ORDER_SHEPARD)
 from .kernels.neighbours import neighbour_csr
 from .kernels.sph import KERNEL_IDS, SUPPORT
-from .kernels.walls import dummy_values, neumann_rhs
-from .particles import DUMMY, FLUID, WALL
+from .boundaries import boundary_data
+from .particles import DUMMY, FLUID
 
 R_CAP = 1.25        # R_i <= r_factor * R_CAP * dx: bounds the stencil radius
 R_FLOOR = 0.25      # R_i >= R_FLOOR * dx
@@ -44,24 +43,19 @@ class Numerics:
     waterline_dirichlet: bool = _D["waterline_dirichlet"]
 
     def h(self, dx):
+        """The smoothing length h [m] at spacing dx [m]."""
         return self.h_factor * dx
 
     def stencil_radius(self, dx):
+        """The widest stencil [m]: the kernel support 2h plus the largest Rankine radius."""
         return SUPPORT * self.h(dx) + self.r_factor * R_CAP * dx
-
-
-def with_case_defaults(numerics, prm, **defaults):
-    """``numerics`` with a case's measured defaults for the choices the user left unset on
-    the command line (``prm[name] is None``): centre, n_theta, surface_linear (the parameter
-    surface_mls) and waterline_dirichlet."""
-    param = {"centre": "centre", "n_theta": "n_theta", "surface_linear": "surface_mls",
-             "waterline_dirichlet": "waterline_dirichlet"}
-    rep = {k: v for k, v in defaults.items() if prm.get(param[k]) is None}
-    return dataclasses.replace(numerics, **rep)
 
 
 @dataclass
 class PressureSystem:
+    """One assembled pressure system: the CSR rows (this rank's), their right-hand side, the
+    particle of each row and the per-particle row kinds, global row ids and Rankine radii, the
+    kernel's counts, the dummies' elimination values and the pinned blocks."""
     indptr: np.ndarray
     cols: np.ndarray
     vals: np.ndarray
@@ -79,6 +73,7 @@ class PressureSystem:
 
     @property
     def n_rows(self):
+        """The number of rows on this rank."""
         return self.rhs.shape[0]
 
 
@@ -138,50 +133,40 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
                              low_order=None, decomp=None):
     """The equilibrated pressure system at the particles' current positions.
 
-    ustar: predicted velocity u* (n, 2) of every particle (dummies copy their parent's);
-    wall_vel: wall velocity U^{n+1} (n, 2); rho_star: summation density (n,);
-    p_dirichlet: prescribed pressure of Dirichlet particles (default 0);
+    ustar: predicted velocity u* (n, 2) [m/s] of every particle (dummies copy their parent's);
+    wall_vel: wall velocity U^{n+1} (n, 2) [m/s]; rho_star: summation density (n,) [kg/m^3];
+    rho0 [kg/m^3], dt [s], dx [m]; p_dirichlet: prescribed pressure [Pa] of Dirichlet
+    particles (default 0); row_type: the row kinds to use (default: classified here);
     low_order: particles whose inner rows use linear MLS at most (default none);
     decomp: the run's Decomposition on more than one rank (collective then: the ghosts' row
     kinds and global row ids come from their owners, singular blocks are found globally).
+    A connected block without a Dirichlet row is made regular by pinning its lowest-density
+    particle to p = 0 (isph_r_method.md 4), and the rows are assembled again.
     """
-
-    h = numerics.h(dx)
-    kern = KERNEL_IDS[numerics.kernel]
-    order = MLS_ORDERS[numerics.mls]
-    rt = np.empty(len(ps), np.int8)
-    R = np.empty(len(ps))
-    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], h,
-                                numerics.r_factor, R_FLOOR * dx, numerics.r_factor * R_CAP * dx,
-                                MIN_FLUID_NEIGHBOURS_NEUMANN, numerics.waterline_dirichlet, rt, R)
-    dist = decomp is not None and decomp.size > 1
-    if dist:
-        decomp.update(rt)             # a ghost's row kind is its owner's (complete lists)
+    distributed = decomp is not None and decomp.size > 1
+    row_kind, radius = classify(ps, nbr, numerics, dx, decomp if distributed else None)
     if row_type is None:
-        row_type = rt
-    wall_rhs = np.zeros(len(ps))
-    neumann_rhs(ps.kind == WALL, ps.normal, ustar, wall_vel, rho0, dt, wall_rhs)
-    dval = np.zeros(len(ps))
-    dummy_values(ps.kind == DUMMY, ps.parent, ps.offset, ps.face_normals, ustar, wall_vel, rho0,
-                 dt, dval)
-    pD = np.zeros(len(ps)) if p_dirichlet is None else p_dirichlet
+        row_type = row_kind
+    wall_rhs, dummy_value = boundary_data(ps, ustar, wall_vel, rho0, dt)
+    p_given = np.zeros(len(ps)) if p_dirichlet is None else p_dirichlet
+    low = np.zeros(len(ps), np.bool_) if low_order is None else low_order
     pinned = 0
     pin_mask = np.zeros(len(ps), np.bool_)
     for _ in range(2):
-        if dist:
+        if distributed:
             # this rank's rows are the contiguous block after the lower ranks' rows
-            nloc = int(np.count_nonzero(row_type[: ps.n_owned] != rankine.NONE))
-            row_start, n_global = decomp.exscan(nloc), decomp.allsum(nloc)
+            n_local = int(np.count_nonzero(row_type[: ps.n_owned] != rankine.NONE))
+            row_start, n_global = decomp.exscan(n_local), decomp.allsum(n_local)
         row_of = global_rows(row_type, ps.n_owned, row_start)
-        if dist:
+        if distributed:
             decomp.update(row_of)     # ghost columns carry their owner's global row id
         used_type = row_type.copy()
         indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
-            ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dval, pD, R, ps.normal,
-            wall_rhs, ustar, rho_star, nbr[0], nbr[1], h, kern, order, numerics.n_theta, gamma,
-            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type,
-            np.zeros(len(ps), np.bool_) if low_order is None else low_order)
-        if dist:
+            ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dummy_value, p_given, radius,
+            ps.normal, wall_rhs, ustar, rho_star, nbr[0], nbr[1], numerics.h(dx),
+            KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls], numerics.n_theta, gamma,
+            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type, low)
+        if distributed:
             singular, root = singular_blocks_distributed(decomp, ps, indptr, cols, row_particle,
                                                          row_of, dlink)
             if not decomp.allmax(int(singular.any())):
@@ -194,22 +179,42 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
         singular, root = blocks_without_dirichlet(indptr, cols, row_start, dlink)
         if not singular.any():
             break
-        # pin the lowest-density particle of each pure-Neumann block (isph_r_method.md 4)
         row_type = row_type.copy()
-        for comp in np.unique(root[singular]):
-            cand = row_particle[root == comp]
-            key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
-            # ties go to the lowest gid, as on several ranks (pin_distributed)
-            k = cand[np.lexsort((ps.gid[cand], key))[0]]
-            row_type[k] = rankine.DIRICHLET
-            pin_mask[k] = True
-            pinned += 1
-    mls_counts = row_counts(counts)
+        pinned += pin_serial(ps, row_type, row_particle, singular, root, rho_star, pin_mask)
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
-                          row_type=used_type, row_of=row_of, R=R, mls_counts=mls_counts,
-                          dummy_value=dval,
+                          row_type=used_type, row_of=row_of, R=radius,
+                          mls_counts=row_counts(counts), dummy_value=dummy_value,
                           pinned=pinned, pinned_mask=pin_mask, row_start=row_start,
                           n_global=rhs.shape[0] if n_global is None else n_global)
+
+
+def classify(ps, nbr, numerics, dx, decomp=None):
+    """(row kind per particle, Rankine radius R_i [m] per particle) in one numba pass
+    (rankine.classify_and_radius); with a decomposition the ghosts take their owners' kinds."""
+    row_kind = np.empty(len(ps), np.int8)
+    radius = np.empty(len(ps))
+    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], numerics.h(dx),
+                                numerics.r_factor, R_FLOOR * dx, numerics.r_factor * R_CAP * dx,
+                                MIN_FLUID_NEIGHBOURS_NEUMANN, numerics.waterline_dirichlet,
+                                row_kind, radius)
+    if decomp is not None:
+        decomp.update(row_kind)        # a ghost's row kind is its owner's (complete lists)
+    return row_kind, radius
+
+
+def pin_serial(ps, row_type, row_particle, singular, root, rho_star, pin_mask):
+    """Pins the lowest-density particle of each block without a Dirichlet row (one rank): its
+    row becomes Dirichlet, p = 0 (isph_r_method.md 4). Ties go to the lowest gid, as on
+    several ranks (pin_distributed). Returns the number of blocks pinned."""
+    pinned = 0
+    for comp in np.unique(root[singular]):
+        cand = row_particle[root == comp]
+        key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
+        k = cand[np.lexsort((ps.gid[cand], key))[0]]
+        row_type[k] = rankine.DIRICHLET
+        pin_mask[k] = True
+        pinned += 1
+    return pinned
 
 
 # the names of the kernel's counts of MLS evaluations by the order used

@@ -34,42 +34,37 @@ def spatial_order(x, cell):
 
 
 def numerics_from(params):
-    """The Numerics of the command line's parameters; a choice left unset (None) takes
-    Numerics()'s default here and may take the case's own in its build."""
-    base = Numerics()
+    """The pressure_system.Numerics of a resolved configuration's parameters (a choice left
+    None takes Numerics()'s default)."""
     pick = {k: params.get(k) for k in ("kernel", "h_factor", "r_factor", "n_theta", "mls",
                                        "equilibrate", "centre", "waterline_dirichlet")}
     if params.get("surface_mls") is not None:
         pick["surface_linear"] = params["surface_mls"] == "linear"
-    return dataclasses.replace(base, **{k: v for k, v in pick.items() if v is not None})
+    return dataclasses.replace(Numerics(), **{k: v for k, v in pick.items() if v is not None})
 
 
-# common parameters that, when given, replace the scene attribute of the same name
-SCENE_OVERRIDES = ("shifting", "gradient", "free_slip", "clamp_negative_pressure", "free_surface",
-                   "snapshot_every", "nu", "gamma")
-
-
-def build_scene(case, params):
-    """The scene of ``case`` for ``params``, with the common run-control parameters applied and
-    the particles in spatial order; the case's warnings printed once (rank 0)."""
+def build_scene(case, config):
+    """The scene of ``case`` for the resolved ``config`` (config.resolve), with the time step
+    the run asks for (--dt, or --courant given: adaptive steps, unless a fixed step is also
+    given), --snapshot-every and the particles in spatial order; the case's warnings printed
+    once (rank 0)."""
+    params, given = config.params, config.given
     try:
         scene = case.build(params, numerics_from(params))
     except ValueError as e:
         if isinstance(e, ConfigError):
             raise
         raise ConfigError(str(e)) from None
-    # run-control parameters common to every case override the case's choices
+    run = {}
     if params.get("dt") is not None:
-        scene.fixed_dt = params["dt"]
-    if params.get("courant") is not None:
-        scene.courant = params["courant"]
-        if params.get("dt") is None and params.get("dt_star") is None:
-            scene.fixed_dt = None         # an explicit Courant number asks for adaptive steps
-    for name in SCENE_OVERRIDES:
-        if params.get(name) is not None:
-            setattr(scene, name, params[name])
+        run["fixed_dt"] = params["dt"]
+    elif "courant" in given and params.get("dt_star") is None:
+        run["fixed_dt"] = None          # an explicit Courant number asks for adaptive steps
+    if params.get("snapshot_every") is not None:
+        run["snapshot_every"] = params["snapshot_every"]
     ps = scene.particles
-    scene.particles = ps.take(spatial_order(ps.x, scene.dx))
+    run["particles"] = ps.take(spatial_order(ps.x, scene.dx))
+    scene = dataclasses.replace(scene, **run)
     # the case's warnings (a length filled with the nearest whole number of spacings): said
     # once, by rank 0 (every rank builds the scene; without petsc4py loaded, as from a test,
     # there is one process), and kept with the case's facts (scene.info, written to /meta)
@@ -111,9 +106,9 @@ def _fmt_eta(seconds):
 
 
 
-def run(case, params, output, summary_path=None, quiet=False, comm=None, restart=None,
+def run(case, config, output, summary_path=None, quiet=False, comm=None, restart=None,
         checkpoint_interval=None, retry_half_dt=0):
-    """Runs ``case`` with ``params``; writes HDF5 to ``output`` and the summary JSON; returns
+    """Runs ``case`` with the resolved ``config`` (config.resolve); writes HDF5 to ``output`` and the summary JSON; returns
     the summary dict. Raises ConfigError for bad input, PressureSolveError if a solve fails and
     SimulationError on a blow-up (the partial output is then kept as FILE.partial with status
     'failed'). Checkpoints go to FILE.checkpoint.h5 every ``checkpoint_interval`` seconds of
@@ -123,7 +118,7 @@ def run(case, params, output, summary_path=None, quiet=False, comm=None, restart
     pressure solve fails is taken again with half the time step, up to this many times (one
     rank only)."""
     from petsc4py import PETSc
-    the_run = Run(case, params, output, comm or PETSc.COMM_WORLD, quiet, restart,
+    the_run = Run(case, config, output, comm or PETSc.COMM_WORLD, quiet, restart,
                   checkpoint_interval, retry_half_dt)
     return the_run.execute(summary_path)
 
@@ -132,10 +127,11 @@ class Run:
     """One run, set up (scene, decomposition, solver, stepper, output file) and then executed:
     the initial solve or the restart, the time loop, the summary."""
 
-    def __init__(self, case, params, output, comm, quiet, restart, checkpoint_interval,
+    def __init__(self, case, config, output, comm, quiet, restart, checkpoint_interval,
                  retry_half_dt):
         from .pressure import PressureSolver
-        self.case, self.params, self.output, self.comm = case, params, output, comm
+        self.case, self.output, self.comm = case, output, comm
+        self.params = config.as_dict()
         self.wall0 = time.perf_counter()
         self.timer = StageTimer()
         self.root = comm.getRank() == 0
@@ -145,12 +141,12 @@ class Run:
                               "it or on one rank")
         self.progress = Progress(quiet or not self.root)
         t = time.perf_counter()
-        scene = self.scene = build_scene(case, params)      # every rank builds the same scene
+        scene = self.scene = build_scene(case, config)      # every rank builds the same scene
         built = scene.particles
         x_start = built.x.copy()                 # where moving wall groups start (law X = 0)
         self.resume = None
         if restart is not None:
-            self.resume = ckpt.ResumePoint(restart, case.NAME, params, scene, x_start)
+            self.resume = ckpt.ResumePoint(restart, case.NAME, self.params, scene, x_start)
             built, x_start = self.resume.particles, self.resume.x_start
         self.counts = {"n_fluid": built.n_fluid, "n_wall": built.n_wall,
                        "n_dummy": built.n_dummy}

@@ -1,35 +1,44 @@
-"""What a case hands the runner: particles, physics, numerics, probes and self-checks."""
+"""What a case hands the runner: the frozen description of one run's flow (particles at t = 0,
+physics, numerics, boundaries, probes and checks). The run's changing state is the stepper's
+StepState; nothing changes a Scene once built (runner.build_scene derives the run's copy with
+dataclasses.replace)."""
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional
 
+from .config import RUN_DEFAULTS
 from .particles import ParticleSet
 from .pressure_system import Numerics
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scene:
+    """One case's flow as built for a run: its particles at t = 0 (owned and ghost order is
+    the decomposition's business), the spacing dx [m], the pressure equation's Numerics, the
+    physics (rho0 [kg/m^3], gravity [m/s^2], nu [m^2/s], the density-term weight gamma), the
+    time stepping (t_end [s], a fixed dt [s] or the Courant number), the stages' choices
+    (detector, gradient, free slip, clamping, shifting), the boundaries (moving wall groups,
+    a sweeping corner, a body force, the domain), the probes and the case's checks."""
     particles: ParticleSet
     dx: float                                  # nominal particle spacing [m]
     numerics: Numerics
     rho0: float = 1000.0                       # reference density [kg/m^3]
     gravity: tuple = (0.0, -9.81)              # [m/s^2]
-    nu: float = 0.0                            # kinematic viscosity [m^2/s]
-    gamma: float = 0.01                        # density-term weight in the mixed source
+    nu: float = RUN_DEFAULTS["nu"]             # kinematic viscosity [m^2/s]
+    gamma: float = RUN_DEFAULTS["gamma"]       # density-term weight in the mixed source
     t_end: float = 0.0                         # simulated time [s]
-    free_surface: str = "mixed"                # detector (free_surface.STRATEGIES)
+    free_surface: str = RUN_DEFAULTS["free_surface"]   # detector (free_surface.STRATEGIES)
     fixed_dt: Optional[float] = None           # constant time step [s]; None = adaptive
-    courant: float = 0.5                       # dt <= courant dx / |u|max when adaptive
-    gradient: str = "corrected"                # pressure gradient: corrected | mls
-    free_slip: bool = True                     # walls lend the fluid's tangential u* to the source
-    clamp_negative_pressure: bool = False      # p < 0 -> 0 in the correction step
-    shifting: float = 0.0                      # Lind et al. coefficient A; 0 = no shifting
-    # moving walls: [(mask over global ids of the group's wall and dummy particles, law)], each
-    # law a motion.* object with state(t) -> (X, U, A); None or [] = fixed walls
-    wall_motion: Optional[list] = None
-    # a moving wall corner that slides over fixed walls (a piston over the bed): (corner gid,
-    # mask over gids of the fixed wall and dummy particles it may pass). Those it has passed
-    # (x < x_corner + dx/2) become dummies of the corner (stepper.Stepper.sweep)
-    sweep: Optional[tuple] = None
+    courant: float = RUN_DEFAULTS["courant"]   # dt <= courant dx / |u|max when adaptive
+    gradient: str = RUN_DEFAULTS["gradient"]   # pressure gradient: corrected | mls
+    free_slip: bool = RUN_DEFAULTS["free_slip"]   # walls lend the fluid's tangential u*
+    clamp_negative_pressure: bool = RUN_DEFAULTS["clamp_negative_pressure"]   # p < 0 -> 0
+    shifting: float = RUN_DEFAULTS["shifting"]    # Lind et al. coefficient A; 0 = no shifting
+    # moving walls: boundaries.WallGroup objects (a mask over global ids and a motion law);
+    # empty = fixed walls
+    wall_groups: tuple = ()
+    # a moving wall corner that slides over fixed walls (a piston over the bed):
+    # boundaries.SweepingCorner, or None
+    sweep: Optional[object] = None
     # extra body force per unit mass f(t) -> (ax, ay) [m/s^2], added to gravity (a tank frame)
     body_force: Optional[Callable] = None
     snapshot_every: Optional[float] = None     # simulated time between snapshots [s]
@@ -44,3 +53,10 @@ class Scene:
     # filled with the nearest whole number of spacings, geometry.lattice_fill); the runner's
     # build_scene prints each once on rank 0 (stderr) and keeps them as info["geometry_warnings"]
     warnings: list = field(default_factory=list)
+
+
+def scene_settings(params):
+    """The Scene arguments that are run parameters, from a resolved configuration's params:
+    the physics and stage choices every case passes through unchanged."""
+    return {k: params[k] for k in ("nu", "gamma", "courant", "shifting", "gradient", "free_slip",
+                                   "clamp_negative_pressure", "free_surface")}

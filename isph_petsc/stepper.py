@@ -34,7 +34,7 @@ from .free_surface import make_detector
 from .kernels.neighbours import neighbour_csr
 from .kernels.sph import KERNEL_IDS
 from .parallel import Decomposition
-from .particles import DUMMY, FLUID, WALL
+from .particles import FLUID, WALL
 from .stages import PARTICLE_FIELDS, Step, failure_causes, stages_for
 from .stages.checks import ProbeContext
 from .stages.fields import density_at, detect
@@ -63,7 +63,7 @@ class StepState:
     # derived from the particle set (Stepper.masks, after every rebuild)
     fluid: np.ndarray = None
     plain_walls: np.ndarray = None
-    wall_groups: list = field(default_factory=list)   # [(particle mask, motion law)]
+    wall_groups: list = field(default_factory=list)   # [(particle mask, WallGroup)]
     sweepable: np.ndarray = None
 
 
@@ -86,7 +86,6 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         # the same on every rank (the stage list must be): from the scene's global counts
         self.has_walls = bool(self.decomp.allmax(int(np.any(ps.kind == WALL))))
-        self.sweep_corner_gid = int(scene.sweep[0]) if scene.sweep is not None else None
         self.state = StepState(particles=ps, x_wall0=ps.x.copy() if x_wall0 is None else x_wall0)
         self.masks()
         self.runaway_box = self._runaway_box(ps)
@@ -162,8 +161,7 @@ class Stepper:
         ps = st.particles
         return {"state": dataclasses.replace(st), "particles": ps.take(np.arange(len(ps))),
                 "rho_star": st.rho_star.copy(),
-                "laws": [law.warm_state() if hasattr(law, "warm_state") else None
-                         for _, law in st.wall_groups]}
+                "laws": [group.warm_state() for _, group in st.wall_groups]}
 
     def restore_state(self, saved):
         """Back to ``save_state``'s moment; ``saved`` stays valid for another restore. The
@@ -175,9 +173,8 @@ class Stepper:
         self.masks()
         self.state.rho_star = saved["rho_star"].copy()
         self._stale = set()
-        for (_, law), warm in zip(self.state.wall_groups, saved["laws"]):
-            if warm is not None:
-                law.set_warm_state(warm)
+        for (_, group), warm in zip(self.state.wall_groups, saved["laws"]):
+            group.set_warm_state(warm)
 
     def lists(self, ps, x=None):
         """Neighbour lists at x (default: the current positions), remembered with those
@@ -199,11 +196,10 @@ class Stepper:
         faces = ps.face_normals
         st.plain_walls = (ps.kind == WALL) & np.all(faces[:, 0] == faces[:, 1], axis=1)
         st.rho_star = np.full(len(ps), scene.rho0)
-        # moving wall groups: (particle mask, motion law); scene masks are over global ids
-        st.wall_groups = [(np.asarray(mask, bool)[ps.gid] & ~st.fluid, law)
-                          for mask, law in (scene.wall_motion or ())]
-        if self.sweep_corner_gid is not None:
-            st.sweepable = np.asarray(scene.sweep[1], bool)[ps.gid] & ~st.fluid
+        # moving wall groups: (local particle mask, boundaries.WallGroup)
+        st.wall_groups = [(group.local_mask(ps, st.fluid), group) for group in scene.wall_groups]
+        if scene.sweep is not None:
+            st.sweepable = scene.sweep.local_mask(ps, st.fluid)
 
     def redistribute(self, **arrays):
         """Migrates particles to their new owners and rebuilds the ghosts (collective; nothing
@@ -234,27 +230,9 @@ class Stepper:
 
     # ------------------------------------------------------------------ pieces
     def sweep(self):
-        """Fixed wall and dummy particles that a moving corner (a piston's foot on the bed) has
-        passed, x < x_corner + dx/2, become dummies of that corner: p_d = p_c + (x_d - x_c).G_c
-        with the corner's two-face gradient, the offset updated as the corner moves. They
-        never return (a piston stroke is one-way). Without this, bed particles behind the
-        piston keep Neumann rows coupled to the fluid through the piston and the corner
-        pressure blows up (measured: 96 kPa against 2.5 kPa hydrostatic at t = 0.32 s)."""
+        """The scene's sweeping corner (boundaries.SweepingCorner) on the current particles."""
         st = self.state
-        ps = st.particles
-        loc = np.flatnonzero(ps.gid == self.sweep_corner_gid)
-        if loc.size == 0:       # the foot is neither owned nor a ghost here: nothing near it
-            return
-        corner = int(loc[0])
-        x_corner = ps.x[corner]
-        new = (st.sweepable & ~((ps.kind == DUMMY) & (ps.parent == corner))
-               & (ps.x[:, 0] < x_corner[0] + 0.5 * self.scene.dx))
-        if new.any():
-            ps.kind[new] = DUMMY
-            ps.parent[new] = corner
-            st.plain_walls[new] = False
-        hidden = st.sweepable & (ps.parent == corner)
-        ps.offset[hidden] = ps.x[hidden] - x_corner
+        self.scene.sweep.sweep(st.particles, st.sweepable, st.plain_walls, self.scene.dx)
 
     def sample_probes(self, time_now=0.0):
         """The scene's probes on the current state (collective), kept as probe_values."""
@@ -294,7 +272,7 @@ class Stepper:
             st.plain_walls = st.plain_walls[keep]
             st.wall_groups = [(m[keep], law) for m, law in st.wall_groups]
             st.x_wall0 = st.x_wall0[keep]
-            if self.sweep_corner_gid is not None:
+            if self.scene.sweep is not None:
                 st.sweepable = st.sweepable[keep]
             st.rho_star = st.rho_star[keep]
             st.nbr = self.lists(ps)
@@ -309,7 +287,7 @@ class Stepper:
         term is not used (gamma = 0): the hydrostatic field, whatever dt is."""
         st = self.state
         t = time.perf_counter()
-        if self.sweep_corner_gid is not None:
+        if self.scene.sweep is not None:
             self.sweep()
             self.redistribute()         # swept dummies join their parent's rank
         ps = st.particles

@@ -66,7 +66,7 @@ class Predict(Stage):
 class MoveWalls(Stage):
     """Rigid wall groups (walls and their dummies) to their t^{n+1} position and velocity
     U^{n+1} from their motion laws; a sweeping corner turns the fixed particles it passed into
-    its dummies (boundaries.sweep)."""
+    its dummies (boundaries.SweepingCorner)."""
     name = "move_walls"
     writes = ("x", "wall_vel")
     likely_cause = "a wall motion law returned a non-finite position or velocity"
@@ -78,11 +78,9 @@ class MoveWalls(Stage):
     def run(self, step):
         ps, st, arrays = step.particles, step.state, step.arrays
         t_next = step.time + step.dt
-        for mask, law in st.wall_groups:
-            shift, velocity, _ = law.state(t_next)
-            ps.x[mask] = st.x_wall0[mask] + shift
-            arrays["wall_vel"][mask] = velocity
-        if step.stepper.sweep_corner_gid is not None:
+        for mask, group in st.wall_groups:
+            group.place(ps, mask, st.x_wall0, t_next, arrays["wall_vel"])
+        if step.scene.sweep is not None:
             step.stepper.sweep()
             dummy = ps.kind == DUMMY
             ustar = arrays["ustar"]

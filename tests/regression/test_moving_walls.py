@@ -1,12 +1,14 @@
 """A rigidly swaying tank of still water (the moving-wall path of the stepper): the fluid stays
 inside the moving walls, its volume is conserved, pressures stay finite, and, forced below
 the first sloshing mode (T = 3 s against T1 = 1.18 s), its mean velocity follows the tank's."""
+import dataclasses
 import types
 
 import numpy as np
 
 from isph_petsc.cases import still_water
-from isph_petsc.config import COMMON_PARAMS, parse_params
+from isph_petsc.boundaries import WallGroup
+from isph_petsc.config import resolve
 from isph_petsc.motion import Sway
 from isph_petsc.particles import FLUID
 
@@ -14,10 +16,8 @@ from isph_petsc.particles import FLUID
 def swaying_case(law):
     def build(prm, numerics):
         scene = still_water.build(prm, numerics)
-        ps = scene.particles
-        scene.wall_motion = [(ps.kind != FLUID, law)]       # build order: gid = index
-        scene.free_surface = "mixed"
-        return scene
+        tank = WallGroup(scene.particles.kind != FLUID, law)   # build order: gid = index
+        return dataclasses.replace(scene, wall_groups=(tank,), free_surface="mixed")
     return types.SimpleNamespace(NAME="swaying_tank", PARAMS=still_water.PARAMS, build=build)
 
 
@@ -26,9 +26,8 @@ def test_swaying_tank(tmp_path, petsc_solver):
     from isph_petsc.runner import run
     law = Sway(0.01, 3.0)
     case = swaying_case(law)
-    prm = parse_params(tuple(COMMON_PARAMS) + tuple(case.PARAMS),
-                       ["--ny", "12", "--t-end", "0.75", "--courant", "0.3"], case.NAME)
-    s = run(case, prm, str(tmp_path / "sway.h5"), None, quiet=True)
+    config = resolve(case, ["--ny", "12", "--t-end", "0.75", "--courant", "0.3"])
+    s = run(case, config, str(tmp_path / "sway.h5"), None, quiet=True)
     assert "move_walls" in s["stages"] and s["solver"]["all_converged"]
     with h5py.File(tmp_path / "sway.h5") as f:
         for name in f["snapshots"]:

@@ -15,7 +15,7 @@ from conftest import run_cli
 from isph_petsc import refdata
 from isph_petsc.cases import sloshing
 from isph_petsc.validation import sloshing as validation
-from isph_petsc.config import COMMON_PARAMS, parse_params
+from isph_petsc.config import resolve
 from isph_petsc.motion import Sway
 from isph_petsc.runner import numerics_from
 
@@ -77,7 +77,7 @@ def test_faltinsen_preset_short_run(tmp_path):
 def test_presets_and_overrides():
     """The seed's values are the default; a preset fills only what the user did not give."""
     def build(args):
-        prm = parse_params(tuple(COMMON_PARAMS) + sloshing.PARAMS, args, "sloshing")
+        prm = resolve(sloshing, args).params
         return sloshing.build(prm, numerics_from(prm))
     seed = build([]).info
     assert (seed["preset"], seed["length"], seed["height"], seed["depth"], seed["a0"],

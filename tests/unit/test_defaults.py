@@ -1,13 +1,16 @@
-"""One source of defaults (config.NUMERICS_DEFAULTS): a test or a benchmark that builds
-``Numerics()`` measures the discretisation a user's run gets from the command line, and a case
-changes a choice only where it says so."""
+"""One source of defaults (config.NUMERICS_DEFAULTS and RUN_DEFAULTS): a test or a benchmark
+that builds ``Numerics()`` measures the discretisation a user's run gets from the command line,
+a case changes a choice only where its DEFAULTS say so, and resolve() gives the values a run
+uses."""
 import dataclasses
 
 import pytest
 
 from isph_petsc.cases import all_cases
-from isph_petsc.cli import _case_params, case_defaults
-from isph_petsc.config import COMMON_PARAMS, NUMERICS_DEFAULTS, parse_params
+from isph_petsc.cli import case_defaults
+from isph_petsc.config import (COMMON_PARAMS, NUMERICS_DEFAULTS, RUN_DEFAULTS, parse_params,
+                               resolve)
+from isph_petsc.scene import Scene
 from isph_petsc.pressure_system import Numerics
 from isph_petsc.runner import build_scene, numerics_from
 
@@ -23,21 +26,28 @@ def test_numerics_defaults_are_the_command_lines():
             assert p.default == NUMERICS_DEFAULTS[p.name], p.name
     # the command line with nothing given is Numerics() exactly
     assert numerics_from(parse_params(COMMON_PARAMS, [], "any")) == num
+    # and Scene's run settings are the command line's too
+    fields = Scene.__dataclass_fields__
+    for p in COMMON_PARAMS:
+        if p.name in RUN_DEFAULTS:
+            assert p.default == RUN_DEFAULTS[p.name] == fields[p.name].default, p.name
 
 
 @pytest.mark.parametrize("case", all_cases(), ids=lambda c: c.NAME)
 def test_each_case_departs_from_the_defaults_only_where_it_may(case):
-    params = parse_params(_case_params(case), [], case.NAME)
-    scene = build_scene(case, params)
+    scene = build_scene(case, resolve(case))
     base = dataclasses.asdict(Numerics())
     got = dataclasses.asdict(scene.numerics)
     changed = {k for k in base if got[k] != base[k]}
     assert changed <= CASE_CHOICES, changed
     # and a choice given on the command line wins over the case's
-    given = parse_params(_case_params(case), ["--h-factor", "1.2", "--centre", "mls",
-                                              "--n-theta", "8"], case.NAME)
+    given = resolve(case, ["--h-factor", "1.2", "--centre", "mls", "--n-theta", "8"])
     num = build_scene(case, given).numerics
     assert (num.h_factor, num.centre, num.n_theta) == (1.2, "mls", 8)
+    assert given.given == {"h_factor", "centre", "n_theta"}
+    # a rule default follows the choice it depends on: the MLS centre gets 8 circle points
+    num = build_scene(case, resolve(case, ["--centre", "mls"])).numerics
+    assert num.n_theta == NUMERICS_DEFAULTS["n_theta"]
 
 
 def test_cases_lists_the_values_a_run_uses():

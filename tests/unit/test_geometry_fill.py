@@ -7,10 +7,11 @@ import math
 import h5py
 import numpy as np
 import pytest
+from types import MappingProxyType
 
 from conftest import run_cli
 from isph_petsc.cases import dam_break, sloshing, still_water
-from isph_petsc.config import COMMON_PARAMS, ConfigError
+from isph_petsc.config import ConfigError, RunConfig, resolve
 from isph_petsc.geometry import lattice_count, lattice_fill
 from isph_petsc.particles import FLUID
 from isph_petsc.runner import build_scene, numerics_from
@@ -25,14 +26,15 @@ WARN_H = ("warning: --h 2 m is not a whole number of spacings dx = 0.03 m (66.67
 
 
 def params(case, **over):
-    prm = {p.name: p.default for p in COMMON_PARAMS + case.PARAMS}
-    prm.update(over)
-    return prm
+    """The case's resolved configuration with the parameters ``over`` given."""
+    values = dict(resolve(case).params)
+    values.update(over)
+    return RunConfig(case.NAME, MappingProxyType(values), frozenset(over))
 
 
 def build(case, **over):
     """The case's own build (no runner: ConfigError as the case raises it)."""
-    prm = params(case, **over)
+    prm = params(case, **over).params
     return case.build(prm, numerics_from(prm))
 
 
