@@ -8,28 +8,23 @@ data and the numba MLS/Rankine rows), petsc_assembly (AIJ from CSR + PC set-up, 
 ksp_solve. Each figure is the minimum over --repeat runs in one warm process (numba cache
 loaded, first call discarded). Also reports numba start-up: a cold compile and a warm (cached) run.
 """
-import argparse
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_io import write_json, write_md  # noqa: E402
+from harness import arg_parser, md_table, run_isph, write_json, write_md
 
 
 def one(ny, numerics, solver):
+    """One initial pressure solve of the still-water tank at ``ny`` in this process: (stage
+    times, solve stats, particles, unknowns)."""
     from isph_petsc.cases import still_water
-    from isph_petsc.config import COMMON_PARAMS
+    from isph_petsc.config import resolve
     from isph_petsc.runner import build_scene
-    from isph_petsc.stepper import StageTimer, Stepper
-    params = {p.name: p.default for p in COMMON_PARAMS + still_water.PARAMS}
-    params["ny"] = ny
-    scene = build_scene(still_water, params)
+    from isph_petsc.stages import StageTimer
+    from isph_petsc.stepper import Stepper
+    scene = build_scene(still_water, resolve(still_water, ["--ny", str(ny)]))
     timer = StageTimer()
     step = Stepper(scene, solver, timer)
     t0 = time.perf_counter()
@@ -42,23 +37,38 @@ def one(ny, numerics, solver):
 
 def startup_times():
     """Wall time of `isph-petsc run still_water --ny 20` with an empty numba cache, then warm."""
-    exe = [sys.executable, "-m", "isph_petsc", "run", "still_water", "--ny", "20", "--quiet"]
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        env = {"NUMBA_CACHE_DIR": os.path.join(tmp, "numba")}
         for label in ("cold_compile_s", "warm_cached_s"):
-            t0 = time.perf_counter()
-            subprocess.run(exe + ["--output", os.path.join(tmp, "o.h5")], check=True, env=env,
-                           cwd=tmp, capture_output=True)
-            out[label] = round(time.perf_counter() - t0, 3)
+            run = run_isph(["still_water", "--ny", "20"], "o", tmp, env=env)
+            out[label] = round(run.elapsed_s, 3)
     return out
 
 
+def table(res):
+    """The markdown: a row per size (per-stage minimum times), then the numba start-up."""
+    rows = []
+    for r in res["rows"]:
+        s = r["stages_min_s"]
+        rows.append([r["particles"], r["unknowns"], f"{r['nnz_per_row']:.1f}",
+                     f"{s['neighbours']:.4f}", f"{s['pressure_rows']:.4f}",
+                     f"{s['petsc_assembly']:.4f}", f"{s['ksp_solve']:.4f}", r["iterations"],
+                     f"{r['assembly_plus_solve_s']:.4f}"])
+    lines = [md_table(["particles", "unknowns", "nnz/row", "neighbours [s]", "pressure_rows [s]",
+                       "petsc_assembly [s]", "ksp_solve [s]", "its",
+                       "rows+assembly+solve [s]"], rows)]
+    if "startup" in res:
+        lines.append("")
+        lines.append(f"numba start-up (`isph-petsc run still_water --ny 20`, whole process): cold compile "
+                     f"{res['startup']['cold_compile_s']} s, warm cache {res['startup']['warm_cached_s']} s")
+    return "\n".join(lines)
+
+
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="5k only, 2 repeats, no start-up timing")
+    """Times each size --repeat times, then writes assembly_timing.{json,md}."""
+    ap = arg_parser(__doc__.split("\n")[0], quick="5k only, 2 repeats, no start-up timing")
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results"))
     a = ap.parse_args()
     from isph_petsc.petsc_setup import init_petsc
     PETSc = init_petsc([])
@@ -82,18 +92,7 @@ def main():
            "repeat": rep, "rows": rows}
     if not a.quick:
         res["startup"] = startup_times()
-    lines = ["| particles | unknowns | nnz/row | neighbours [s] | pressure_rows [s] | petsc_assembly [s] | ksp_solve [s] | its | rows+assembly+solve [s] |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        s = r["stages_min_s"]
-        lines.append(f"| {r['particles']} | {r['unknowns']} | {r['nnz_per_row']:.1f} | {s['neighbours']:.4f} | "
-                     f"{s['pressure_rows']:.4f} | {s['petsc_assembly']:.4f} | {s['ksp_solve']:.4f} | "
-                     f"{r['iterations']} | {r['assembly_plus_solve_s']:.4f} |")
-    if "startup" in res:
-        lines.append("")
-        lines.append(f"numba start-up (`isph-petsc run still_water --ny 20`, whole process): cold compile "
-                     f"{res['startup']['cold_compile_s']} s, warm cache {res['startup']['warm_cached_s']} s")
-    md = "\n".join(lines)
+    md = table(res)
     print(md)
     write_json(os.path.join(a.out, "assembly_timing.json"), res)
     write_md(os.path.join(a.out, "assembly_timing.md"),

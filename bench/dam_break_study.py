@@ -17,52 +17,49 @@ Convergence is reported as differences between successive resolutions: for the f
     python bench/dam_break_study.py --sweep         # preset b 40x80: time step and gamma sweep
                                                     # (dam_break_sweep.json/.md)
 """
-import argparse
-import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_io import stamp, write_json, write_md  # noqa: E402
-OUT = os.path.join(ROOT, "bench", "results")
+from harness import RESULTS, arg_parser, md_table, run_isph, stamp, write_json, write_md
+
 L_A, H_B, G = 0.05715, 0.6, 9.81
 
 
 def run_case(preset, n, workdir, extra=()):
+    """Preset ``preset`` at ``n`` particles across (a: the column width, b: its height), with
+    the options ``extra``: the run's summary and probe history, or the last line of its error."""
     dx = (L_A if preset == "a" else H_B) / n
-    out = os.path.join(workdir, f"{preset}{n}.h5")
-    cmd = [sys.executable, "-m", "isph_petsc", "run", "dam_break", "--preset", preset,
-           "--dx", repr(dx), "--output", out, "--quiet", *extra]
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if p.returncode != 0:
-        return {"preset": preset, "n": n, "error": p.stderr.strip().splitlines()[-1:]}
-    s = json.load(open(os.path.splitext(out)[0] + ".summary.json"))
+    args = ["dam_break", "--preset", preset, "--dx", repr(dx)]
+    run = run_isph([*args, *extra], f"{preset}{n}", workdir, check=False)
+    if run.returncode != 0:
+        return {"preset": preset, "n": n, "error": run.stderr.strip().splitlines()[-1:]}
     import h5py
-    with h5py.File(out) as f:
+    with h5py.File(run.output) as f:
         hist = {k: f["probes"][k][...].tolist() for k in f["probes"]}
-    return {"preset": preset, "n": n, "dx": dx, "command": " ".join(cmd[1:]).replace(out, "F.h5"),
-            "summary": s, "history": hist}
+    command = " ".join(["-m", "isph_petsc", "run", *args, "--output", "F.h5", "--quiet", *extra])
+    return {"preset": preset, "n": n, "dx": dx, "command": command, "summary": run.summary,
+            "history": hist}
 
 
 def front_curve(r):
+    """(T, Z): the front's history in the dimensionless units of Martin & Moyce."""
     t = np.array(r["history"]["time"])
     return t * math.sqrt(2 * G / L_A), np.array(r["history"]["front"]) / L_A
 
 
 def write_figures(runs):
+    """The front (preset a) and wall-pressure (preset b) figures, per resolution, with the
+    records."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from isph_petsc import refdata
-    from isph_petsc.cases.dam_break import FRONT_SHIFT
+    from isph_petsc.validation.dam_break import FRONT_SHIFT
     a = [r for r in runs if r["preset"] == "a" and "summary" in r]
     b = [r for r in runs if r["preset"] == "b" and "summary" in r]
     if a:
@@ -82,7 +79,7 @@ def write_figures(runs):
         ax.set_title("dam break (a): surge front")
         fig.tight_layout()
         stamp(fig)
-        fig.savefig(os.path.join(OUT, "dam_break_front.png"), dpi=130)
+        fig.savefig(os.path.join(RESULTS, "dam_break_front.png"), dpi=130)
         plt.close(fig)
     if b:
         fig, ax = plt.subplots(figsize=(8, 4))
@@ -102,11 +99,13 @@ def write_figures(runs):
         ax.set_title("dam break (b): right-wall pressure at 0.1833 h")
         fig.tight_layout()
         stamp(fig)
-        fig.savefig(os.path.join(OUT, "dam_break_pressure.png"), dpi=130)
+        fig.savefig(os.path.join(RESULTS, "dam_break_pressure.png"), dpi=130)
         plt.close(fig)
 
 
 def tables(runs):
+    """The study's markdown: preset a's front errors, preset b's pressure figures and stage
+    times, and the failed runs."""
     lines = ["# Dam-break study (issue 3)", "",
              "Command per row: `python -m isph_petsc run dam_break --preset P --dx DX` "
              "(defaults otherwise: nodal centre, 4 circle points, shifting A = 2, gamma = 0.05, the "
@@ -114,49 +113,62 @@ def tables(runs):
     a = sorted([r for r in runs if r["preset"] == "a" and "summary" in r], key=lambda r: r["n"])
     b = sorted([r for r in runs if r["preset"] == "b" and "summary" in r], key=lambda r: r["n"])
     if a:
-        Tf, Zf = front_curve(a[-1])
         lines += ["## Preset a: surge front against Martin & Moyce (shift 0.15 in T)", "",
-                  "| particles | dx [m] | max rel. error T<3 | errors at T = 0.83 / 1.22 / 2.00 / 2.55 "
-                  "| max error with shift 0.1 / 0.2 | max dZ to finest, T<3 | wall [s] |",
-                  "|---|---|---|---|---|---|---|"]
-        for r in a:
-            m = r["summary"]["metrics"]
-            T, Z = front_curve(r)
-            sel = Tf < 3.0
-            dz = float(np.max(np.abs(np.interp(Tf[sel], T, Z) - Zf[sel])))
-            errs = " / ".join(f"{100 * v:+.1f}%" for v in m["front_error_rel"].values())
-            bys = m["front_error_max_rel_by_shift"]
-            lines.append(f"| {r['n']}x{2 * r['n']} | {r['dx']:.3g} | {100 * m['front_error_max_rel']:.1f}% "
-                         f"| {errs} | {100 * bys['0.1']:.1f}% / {100 * bys['0.2']:.1f}% | {dz:.3f} "
-                         f"| {r['summary']['wall_time_s']:.0f} |")
-        lines.append("")
+                  front_table(a), ""]
     if b:
         lines += ["## Preset b: right-wall pressure against Buchner (2002)", "",
-                  "| particles | impact t* (record 2.512) | plateau mean 3.5-5.5 (record "
-                  f"{b[0]['summary']['metrics'].get('record_plateau_mean', float('nan')):.3f}) | "
-                  "p1 std in plateau | volume change | density error rms (mean / max over steps) "
-                  "| lost particles | steps | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
-        for r in b:
-            m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
-            lines.append(f"| {r['n']}x{2 * r['n']} | {m['p1_impact_t_star']:.3f} ({m['impact_time_diff']:+.3f}) "
-                         f"| {m['p1_plateau_mean']:.3f} ({100 * m['plateau_diff_rel']:+.1f}%) "
-                         f"| {plateau_std(r):.3f} | {m['volume_change_rel']:+.2e} | {ts['density_error_rms_mean']:.3f} / "
-                         f"{ts['density_error_rms_max']:.3f} | {ts['lost_particles']} | "
-                         f"{r['summary']['steps'] - 1} | {r['summary']['wall_time_s']:.0f} |")
-        lines.append("")
+                  pressure_table(b), ""]
         fin = b[-1]["summary"]
         st = fin["stage_times_s"]
         tot = sum(st.values())
         lines += [f"## Stage times, preset b at {b[-1]['n']}x{2 * b[-1]['n']} "
                   f"(wall {fin['wall_time_s']:.0f} s, {fin['steps'] - 1} steps)", "",
-                  "| stage | s | share |", "|---|---|---|"]
-        for k, v in sorted(st.items(), key=lambda kv: -kv[1]):
-            lines.append(f"| {k} | {v:.1f} | {100 * v / tot:.0f}% |")
-        lines.append("")
+                  md_table(["stage", "s", "share"],
+                           [[k, f"{v:.1f}", f"{100 * v / tot:.0f}%"]
+                            for k, v in sorted(st.items(), key=lambda kv: -kv[1])]), ""]
     for r in runs:
         if "error" in r:
             lines.append(f"- FAILED: preset {r['preset']} {r['n']}: {r['error']}")
     return "\n".join(lines) + "\n"
+
+
+def front_table(a):
+    """Preset a per resolution (finest last): front errors and the difference to the finest."""
+    Tf, Zf = front_curve(a[-1])
+    rows = []
+    for r in a:
+        m = r["summary"]["metrics"]
+        T, Z = front_curve(r)
+        sel = Tf < 3.0
+        dz = float(np.max(np.abs(np.interp(Tf[sel], T, Z) - Zf[sel])))
+        errs = " / ".join(f"{100 * v:+.1f}%" for v in m["front_error_rel"].values())
+        bys = m["front_error_max_rel_by_shift"]
+        rows.append([f"{r['n']}x{2 * r['n']}", f"{r['dx']:.3g}",
+                     f"{100 * m['front_error_max_rel']:.1f}%", errs,
+                     f"{100 * bys['0.1']:.1f}% / {100 * bys['0.2']:.1f}%", f"{dz:.3f}",
+                     f"{r['summary']['wall_time_s']:.0f}"])
+    return md_table(["particles", "dx [m]", "max rel. error T<3",
+                     "errors at T = 0.83 / 1.22 / 2.00 / 2.55", "max error with shift 0.1 / 0.2",
+                     "max dZ to finest, T<3", "wall [s]"], rows)
+
+
+def pressure_table(b):
+    """Preset b per resolution: impact, plateau and noise of p1, volume, density, steps."""
+    rows = []
+    for r in b:
+        m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
+        rows.append([f"{r['n']}x{2 * r['n']}",
+                     f"{m['p1_impact_t_star']:.3f} ({m['impact_time_diff']:+.3f})",
+                     f"{m['p1_plateau_mean']:.3f} ({100 * m['plateau_diff_rel']:+.1f}%)",
+                     f"{plateau_std(r):.3f}", f"{m['volume_change_rel']:+.2e}",
+                     f"{ts['density_error_rms_mean']:.3f} / {ts['density_error_rms_max']:.3f}",
+                     ts["lost_particles"], r["summary"]["steps"] - 1,
+                     f"{r['summary']['wall_time_s']:.0f}"])
+    record = b[0]["summary"]["metrics"].get("record_plateau_mean", float("nan"))
+    return md_table(["particles", "impact t* (record 2.512)",
+                     f"plateau mean 3.5-5.5 (record {record:.3f})", "p1 std in plateau",
+                     "volume change", "density error rms (mean / max over steps)",
+                     "lost particles", "steps", "wall [s]"], rows)
 
 
 SWEEP = [("seed dt* 0.008 (default)", ()), ("--courant 0.25", ("--courant", "0.25")),
@@ -176,51 +188,60 @@ def plateau_std(r):
 
 
 def sweep(jobs):
+    """Preset b at 40x80 once per SWEEP option: dam_break_sweep.{json,md}."""
     with tempfile.TemporaryDirectory() as tmp:
         def one(item):
+            """One option's run, in its own folder (the runs go in parallel)."""
             label, extra = item
             sub = os.path.join(tmp, str(abs(hash(label))))
             os.makedirs(sub)
             return label, run_case("b", 40, sub, extra)
         with ThreadPoolExecutor(jobs) as ex:
             res = list(ex.map(one, SWEEP))
-    lines = ["# Dam break (b), 40x80: time step, gamma, shifting and centre-term sweep", "",
-             "`python -m isph_petsc run dam_break --preset b --dx 0.015 OPTION`; regenerate with "
-             "`python bench/dam_break_study.py --sweep`.", "",
-             "| option | impact t* (record 2.512) | plateau mean (record 0.545) | p1 std in plateau "
-             "| steps | u_max [m/s] | lost particles | wall-guard moves | density error rms (mean) "
-             "| wall [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for label, r in res:
-        if "error" in r:
-            lines.append(f"| {label} | failed: {' '.join(r['error'])[:120]} | | | | | | | | |")
-            continue
-        m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
-        lines.append(f"| {label} | {m['p1_impact_t_star']:.3f} | {m.get('p1_plateau_mean', float('nan')):.3f} "
-                     f"| {plateau_std(r):.3f} | {r['summary']['steps'] - 1} | {ts['u_max']:.1f} | {ts['lost_particles']} "
-                     f"| {ts['wall_guard_moves']} | {ts['density_error_rms_mean']:.3f} "
-                     f"| {r['summary']['wall_time_s']:.0f} |")
-    md = "\n".join(lines) + "\n"
+    md = sweep_table(res)
     print(md)
-    write_md(os.path.join(OUT, "dam_break_sweep.md"), md)
-    write_json(os.path.join(OUT, "dam_break_sweep.json"),
+    write_md(os.path.join(RESULTS, "dam_break_sweep.md"), md)
+    write_json(os.path.join(RESULTS, "dam_break_sweep.json"),
                {"runs": [{"option": lab, **{k: v for k, v in r.items() if k != "history"}}
                          for lab, r in res]})
     return 0
 
 
+def sweep_table(res):
+    """The sweep's markdown from its (option, run) pairs."""
+    rows = []
+    for label, r in res:
+        if "error" in r:
+            rows.append([label, f"failed: {' '.join(r['error'])[:120]}"] + [None] * 8)
+            continue
+        m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
+        rows.append([label, f"{m['p1_impact_t_star']:.3f}",
+                     f"{m.get('p1_plateau_mean', float('nan')):.3f}", f"{plateau_std(r):.3f}",
+                     r["summary"]["steps"] - 1, f"{ts['u_max']:.1f}", ts["lost_particles"],
+                     ts["wall_guard_moves"], f"{ts['density_error_rms_mean']:.3f}",
+                     f"{r['summary']['wall_time_s']:.0f}"])
+    lines = ["# Dam break (b), 40x80: time step, gamma, shifting and centre-term sweep", "",
+             "`python -m isph_petsc run dam_break --preset b --dx 0.015 OPTION`; regenerate with "
+             "`python bench/dam_break_study.py --sweep`.", "",
+             md_table(["option", "impact t* (record 2.512)", "plateau mean (record 0.545)",
+                       "p1 std in plateau", "steps", "u_max [m/s]", "lost particles",
+                       "wall-guard moves", "density error rms (mean)", "wall [s]"], rows)]
+    return "\n".join(lines) + "\n"
+
+
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="40x80 and 60x120 only")
+    """The resolution study (or, with --sweep, the option sweep)."""
+    ap = arg_parser(__doc__, quick="40x80 and 60x120 only", out=False)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--presets", default="ab")
     ap.add_argument("--sweep", action="store_true", help="preset b 40x80 option sweep")
     args = ap.parse_args()
     if args.sweep:
-        os.makedirs(OUT, exist_ok=True)
+        os.makedirs(RESULTS, exist_ok=True)
         return sweep(args.jobs)
     ns = [40, 60] if args.quick else [40, 60, 80, 100]
     jobs = [(p, n) for p in args.presets for n in sorted(ns, reverse=True)]
-    os.makedirs(OUT, exist_ok=True)
+    os.makedirs(RESULTS, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         with ThreadPoolExecutor(args.jobs) as ex:
             runs = list(ex.map(lambda j: run_case(j[0], j[1], tmp), jobs))
@@ -229,8 +250,8 @@ def main():
     print(md)
     slim = [{k: v for k, v in r.items() if k != "history"} for r in runs]
     tag = "_quick" if args.quick else ""
-    write_json(os.path.join(OUT, f"dam_break_study{tag}.json"), {"runs": slim})
-    write_md(os.path.join(OUT, f"dam_break_study{tag}.md"), md)
+    write_json(os.path.join(RESULTS, f"dam_break_study{tag}.json"), {"runs": slim})
+    write_md(os.path.join(RESULTS, f"dam_break_study{tag}.md"), md)
     return 1 if any("error" in r for r in runs) else 0
 
 

@@ -19,11 +19,9 @@ Groups (--only):
              9,185 ... 36,760): generated amplitude and sech^2 fit before the slope, p1
   grilli     Grilli et al. (1994) shoaling at --ny 20: peak elevations at the gauges
 """
-import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,10 +29,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_io import ROOT, write_json, write_md  # noqa: E402
-
-OUT = os.path.join(ROOT, "bench", "results")
+from harness import ROOT, arg_parser, plot, run_isph, write_json, write_md
 
 # (case, arguments, publish its figures, rough single-core minutes on this machine); the runs
 # are started longest first so that --jobs 2 keeps both cores busy to the end
@@ -56,10 +51,12 @@ QUICK = {
 
 
 def label(case, args):
+    """The run's name in the tables and for --skip: the case and its arguments."""
     return case + " " + " ".join(args)
 
 
 def file_stem(case, args):
+    """The run's output name (FILE.h5, FILE.summary.json), as --from-dir expects it."""
     return (case + "_" + "_".join(a.lstrip("-") for a in args)).replace(".", "p")
 
 
@@ -71,18 +68,18 @@ def read_probes(path):
 
 
 def run_one(job, workdir, figdir, existing=None):
+    """One job: its record (command, exit code, elapsed time, summary, probe histories kept
+    in memory as "_hist", error or published figures); ``existing``: --from-dir."""
     case, args, publish, _ = job
     name = file_stem(case, args)
-    out = os.path.join(workdir, name + ".h5")
     t0 = time.perf_counter()
     if existing and os.path.exists(os.path.join(existing, name + ".h5")):
         # --from-dir: the output of an earlier study with the same command, not run again
         out = os.path.join(existing, name + ".h5")
         rc, err = 0, ""
     else:
-        cmd = [sys.executable, "-m", "isph_petsc", "run", case, *args, "--output", out, "--quiet"]
-        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-        rc, err = p.returncode, p.stderr
+        run = run_isph([case, *args], name, workdir, check=False)
+        out, rc, err = run.output, run.returncode, run.stderr
     rec = {"case": case, "args": args, "command": "isph-petsc run " + label(case, args),
            "returncode": rc, "elapsed_s": time.perf_counter() - t0}
     spath = os.path.splitext(out)[0] + ".summary.json"
@@ -93,10 +90,8 @@ def run_one(job, workdir, figdir, existing=None):
     if rc != 0:
         rec["error"] = err.strip().splitlines()[-3:]
     elif publish and figdir:
-        q = subprocess.run([sys.executable, "-m", "isph_petsc", "plot", out, "--out", figdir],
-                           capture_output=True, text=True, cwd=ROOT)
-        rec["figures"] = [os.path.relpath(os.path.join(figdir, os.path.basename(s.strip())), ROOT)
-                          for s in q.stdout.splitlines() if s.strip().endswith(".png")]
+        rec["figures"] = [os.path.relpath(os.path.join(figdir, os.path.basename(f)), ROOT)
+                          for f in plot(out, figdir) or []]
     print(f"{label(case, args)}: rc {rc}, {rec['elapsed_s']:.0f} s", flush=True)
     return rec
 
@@ -113,10 +108,12 @@ def rounded(v, digits=4):
 
 
 def fmt(v, f="{:.3f}"):
+    """``v`` formatted with ``f`` if a number, "-" if None."""
     return "-" if v is None else (f.format(v) if isinstance(v, (int, float)) else str(v))
 
 
 def _series(r, name):
+    """(time, probe ``name``) of a run record, None without it."""
     h = r.get("_hist")
     return None if h is None or name not in h else (np.asarray(h["time"]), np.asarray(h[name]))
 
@@ -135,7 +132,7 @@ def comparisons(runs):
             ny = int(r["args"][r["args"].index("--ny") + 1])
             slosh[(frame, ny)] = r
 
-    from isph_petsc.cases.sloshing import SMOOTH_S, impact_periodicity, smoothed
+    from isph_petsc.validation.sloshing import SMOOTH_S, impact_periodicity, smoothed
 
     def diff(ra, rb, t0=1.5):
         """p1/(rho g d) smoothed over SMOOTH_S (the raw wet-phase signal is spiky), compared on
@@ -185,6 +182,7 @@ def merged(old, new):
 
 
 def tables(runs, cmp):
+    """The study's markdown: a section per run, then the comparisons between runs."""
     L = ["# Moving boundaries (issue 4)", "",
          "Regenerate with `python bench/moving_boundaries_study.py` (groups: --only sloshing "
          "faltinsen solitary grilli). Times are wall seconds on this 2-core machine, one core "
@@ -224,10 +222,10 @@ def tables(runs, cmp):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    """Runs the chosen groups --jobs at a time, writing the results after every finished run."""
+    ap = arg_parser(__doc__)
     ap.add_argument("--only", nargs="+", choices=sorted(GROUPS), default=sorted(GROUPS))
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--quick", action="store_true")
     ap.add_argument("--skip", nargs="*", default=[], help="runs to leave out, by their label, "
                     "e.g. 'solitary_wave --ny 31'")
     ap.add_argument("--from-dir", default=None, help="reuse the outputs (FILE.h5 and "
@@ -236,7 +234,6 @@ def main(argv=None):
     ap.add_argument("--merge", action="store_true", help="keep the runs (and the cross-run "
                     "figures) of the existing JSON that this invocation does not run again, so "
                     "one long run can be added to the published tables without redoing the rest")
-    ap.add_argument("--out", default=OUT, help="directory for the JSON/markdown (default bench/results)")
     a = ap.parse_args(argv)
     table = QUICK if a.quick else GROUPS
     jobs = [j for g in a.only for j in table[g] if not a.skip or label(j[0], j[1]) not in a.skip]
@@ -258,7 +255,9 @@ def main(argv=None):
     order = {label(j[0], j[1]): k for k, j in enumerate(
         sorted((j for g in sorted(GROUPS) for j in table[g]), key=lambda j: -j[3]))}
 
-    def write():          # after every finished run, so a long study can be read as it goes
+    def write():
+        """The JSON and markdown so far: after every finished run, so a long study can be read
+        as it goes."""
         done = sorted(runs + kept, key=lambda r: order.get(label(r["case"], r["args"]), len(order)))
         cmp = merged(kept_cmp, comparisons(done))
         # through JSON once: numpy scalars become floats, as json.dump(default=float) gave

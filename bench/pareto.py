@@ -28,22 +28,17 @@ LU fallback a user run would take. One configuration runs at a time.
 
 Writes bench/results/pareto{,_quick}.{json,md} and pareto{,_quick}.png.
 """
-import argparse
 import itertools
 import json
 import math
 import os
 import re
-import sys
 import tempfile
 import time
 
 import numpy as np
 
-from results_io import ROOT, run_isph, stamp, write_results
-
-sys.path.insert(0, ROOT)
-OUT = os.path.join(ROOT, "bench", "results")
+from harness import arg_parser, md_table, run_isph, stamp, write_results
 
 KSPS = ("cgs", "bcgs", "gmres")
 PCS = {"jacobi": ("-pc_type", "jacobi"), "ilu": ("-pc_type", "ilu"),
@@ -80,10 +75,12 @@ def petsc_options(ksp, pc, rtol):
 
 
 def petsc_args(ksp, pc, rtol):
+    """The configuration as command-line PETSc options."""
     return [t for k, v in petsc_options(ksp, pc, rtol).items() for t in ("-" + k, v)]
 
 
 def cli_args(problem, n, quick):
+    """The ``isph-petsc run`` arguments of a problem at resolution ``n``."""
     if problem == "still_water":
         return ["still_water", "--ny", str(n), "--t-end", "0"]
     preset = problem[-1]
@@ -97,6 +94,7 @@ def cli_args(problem, n, quick):
 
 
 def error_of(problem, s):
+    """(the problem's error measure, extra figures) from a run's summary."""
     m = s["metrics"]
     if problem == "still_water":
         return m["p_error_max_rel"], {}
@@ -106,13 +104,16 @@ def error_of(problem, s):
 
 
 def run_cli(problem, n, ksp, pc, rtol, work, quick):
+    """One configuration through the command line: its row (error, times, iterations), or
+    "failed" with the last line of its error."""
     args = cli_args(problem, n, quick) + petsc_args(ksp, pc, rtol)
-    code, err, s, _ = run_isph(args, "run", work)
+    run = run_isph(args, "run", work, check=False)
     for f in os.listdir(work):        # the outputs are not kept: the summary has the figures
         os.remove(os.path.join(work, f))
     row = {"command": "isph-petsc run " + " ".join(args)}
+    s, err = run.summary, run.stderr
     if s is None:
-        row["failed"] = (err.strip().splitlines() or ["exit %d" % code])[-1][:300]
+        row["failed"] = (err.strip().splitlines() or ["exit %d" % run.returncode])[-1][:300]
         return row
     st = s["stage_times_s"]
     err, extra = error_of(problem, s)
@@ -128,6 +129,7 @@ class Manufactured:
     the PETSc options database as the command line would set it."""
 
     def __init__(self):
+        """PETSc in this process and the kernels compiled."""
         from isph_petsc.petsc_setup import init_petsc
         self.PETSc = init_petsc([])
         from isph_petsc import manufactured
@@ -136,6 +138,8 @@ class Manufactured:
         self.run(20, "gmres", "ilu", 1e-6)        # compiles the kernels outside the timings
 
     def run(self, n, ksp, pc, rtol):
+        """One configuration: its row (rms error, minimum times over the repetitions), or
+        "failed"."""
         from isph_petsc.pressure import PressureSolver, PressureSolveError
         opts = self.PETSc.Options()
         given = petsc_options(ksp, pc, rtol)
@@ -177,6 +181,7 @@ def pareto_front(rows, t="wall_time_s"):
 
 
 def label(r):
+    """A row's configuration in words."""
     return f"{r['ksp']}+{r['pc']} rtol {r['rtol']:g}"
 
 
@@ -212,10 +217,13 @@ def short_failure(text):
 
 
 def fmt(v, f):
+    """``v`` formatted with ``f``, "-" if None or not finite."""
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f.format(v)
 
 
 def tables(res, quick):
+    """The sweep's markdown: the overview, then per problem its runs, the error spread and the
+    per-solver aggregates."""
     L = [f"# Run time against error (issue 6, item 1){' - quick subset' if quick else ''}", "",
          "Regenerate with `python bench/pareto.py" + (" --quick" if quick else "") + "`. "
          "One configuration at a time on this 2-core machine; every run with "
@@ -224,36 +232,14 @@ def tables(res, quick):
          "Bold rows are on the Pareto front (no other run is both faster and more accurate)."
          + (f" {res['note']}" if res.get("note") else ""), ""]
     L += ["## All problems: each solver's failures, time against GMRES+ILU and Pareto points", "",
-          "| solver | " + " | ".join(res["problems"]) + " |",
-          "|---|" + "---|" * len(res["problems"])]
-    keys = sorted({k for d in res["problems"].values() for k in d["per_solver"]})
-    for k in keys:
-        cells = []
-        for d in res["problems"].values():
-            v = d["per_solver"].get(k)
-            on = sum(1 for i in d["front"] if "+".join((d["rows"][i]["ksp"], d["rows"][i]["pc"])) == k)
-            cells.append("-" if v is None else f"{v['failed']}/{v['runs']} failed, "
-                         f"x{fmt(v['time_vs_default_geomean'], '{:.2f}')}, {on} on front")
-        L.append(f"| {k} | " + " | ".join(cells) + " |")
-    L.append("")
+          overview_table(res["problems"]), ""]
     for problem, d in res["problems"].items():
         rows = d["rows"]
-        front = set(d["front"])
         L += [f"## {problem}: {d['error_measure']}", "",
               f"Resolution: {PROBLEMS[problem]['what']}. Pareto front"
               f"{' (one per resolution: the error is the solver alone)' if d.get('front_per_resolution') else ''} over "
               f"{TIME_LABEL[d['time_axis']]}. Figure: `{d['figure']}`.", "",
-              "| res | ksp | pc | rtol | error | wall [s] | solver [s] | its/solve | steps |",
-              "|---|---|---|---|---|---|---|---|---|"]
-        for i, r in enumerate(rows):
-            b = "**" if i in front else ""
-            if "failed" in r:
-                L.append(f"| {r['n']} | {r['ksp']} | {r['pc']} | {r['rtol']:g} | failed: "
-                         f"{short_failure(r['failed'])} | | | | |")
-                continue
-            L.append(f"| {b}{r['n']}{b} | {b}{r['ksp']}{b} | {b}{r['pc']}{b} | {r['rtol']:g} | "
-                     f"{fmt(r['error'], '{:.3g}')} | {r['wall_time_s']:.2f} | "
-                     f"{r['solver_time_s']:.2f} | {r['iterations_mean']:.1f} | {r['steps']} |")
+              rows_table(rows, set(d["front"]))]
         spread = []
         for n in sorted({r["n"] for r in rows}):
             e = np.array([r["error"] for r in rows if r["n"] == n and "error" in r])
@@ -265,14 +251,46 @@ def tables(res, quick):
               + "; ".join(spread) + "."]
         L += ["", "Per solver over all resolutions and tolerances (time relative to GMRES+ILU at "
               "the same resolution and rtol, geometric mean):", "",
-              "| solver | runs | failed | time / GMRES+ILU |", "|---|---|---|---|"]
-        for k, v in sorted(d["per_solver"].items(), key=lambda kv: kv[1]["time_vs_default_geomean"]):
-            L.append(f"| {k} | {v['runs']} | {v['failed']} | {fmt(v['time_vs_default_geomean'], '{:.2f}')} |")
-        L.append("")
+              md_table(["solver", "runs", "failed", "time / GMRES+ILU"],
+                       [[k, v["runs"], v["failed"], fmt(v["time_vs_default_geomean"], "{:.2f}")]
+                        for k, v in sorted(d["per_solver"].items(),
+                                           key=lambda kv: kv[1]["time_vs_default_geomean"])]),
+              ""]
     return "\n".join(L) + "\n"
 
 
+def overview_table(problems):
+    """Per solver and problem: failures, time against GMRES+ILU and points on the front."""
+    rows = []
+    for k in sorted({k for d in problems.values() for k in d["per_solver"]}):
+        cells = []
+        for d in problems.values():
+            v = d["per_solver"].get(k)
+            on = sum(1 for i in d["front"] if "+".join((d["rows"][i]["ksp"], d["rows"][i]["pc"])) == k)
+            cells.append("-" if v is None else f"{v['failed']}/{v['runs']} failed, "
+                         f"x{fmt(v['time_vs_default_geomean'], '{:.2f}')}, {on} on front")
+        rows.append([k, *cells])
+    return md_table(["solver", *problems], rows)
+
+
+def rows_table(rows, front):
+    """A problem's runs, those on the Pareto front (indices ``front``) in bold."""
+    out = []
+    for i, r in enumerate(rows):
+        b = "**" if i in front else ""
+        if "failed" in r:
+            out.append([r["n"], r["ksp"], r["pc"], f"{r['rtol']:g}",
+                        f"failed: {short_failure(r['failed'])}", None, None, None, None])
+            continue
+        out.append([f"{b}{r['n']}{b}", f"{b}{r['ksp']}{b}", f"{b}{r['pc']}{b}", f"{r['rtol']:g}",
+                    fmt(r["error"], "{:.3g}"), f"{r['wall_time_s']:.2f}",
+                    f"{r['solver_time_s']:.2f}", f"{r['iterations_mean']:.1f}", r["steps"]])
+    return md_table(["res", "ksp", "pc", "rtol", "error", "wall [s]", "solver [s]", "its/solve",
+                     "steps"], out)
+
+
 def figure(problem, d, path):
+    """Error against time of every run of a problem, with its Pareto front, to ``path``."""
     t = d["time_axis"]
     import matplotlib
     matplotlib.use("Agg")
@@ -322,14 +340,13 @@ MEASURES = {"still_water": "max |p - p_hydrostatic| / (rho g h)",
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
+    """The sweep over the chosen problems, published after each one."""
+    ap = arg_parser(__doc__)
     ap.add_argument("--only", nargs="+", choices=list(PROBLEMS), default=list(PROBLEMS))
     ap.add_argument("--merge", action="store_true", help="keep the other problems of the "
                     "existing JSON")
     ap.add_argument("--redo-failed", action="store_true", help="with --merge: keep the existing "
                     "rows that ran and rerun only the failed ones (e.g. after a fix)")
-    ap.add_argument("--out", default=OUT)
     ap.add_argument("--note", default="", help="a sentence for the table's header (e.g. the "
                     "machine's load during the sweep)")
     a = ap.parse_args(argv)

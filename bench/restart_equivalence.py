@@ -21,7 +21,6 @@ Reported per run: max |dx| / dx, max |du| / sqrt(g h), max |dp| / (rho g h) over
 
 Writes bench/results/restart_equivalence{,_quick}.{json,md}.
 """
-import argparse
 import math
 import os
 import tempfile
@@ -29,13 +28,13 @@ import tempfile
 import h5py
 import numpy as np
 
-from results_io import ROOT, run_isph, write_results
+from harness import MpirunNotFound, arg_parser, md_table, run_isph, write_results
 
-OUT = os.path.join(ROOT, "bench", "results")
 G = 9.81
 
 
 def cases(quick):
+    """(name, CLI arguments, dt, h, dx, N) of the two cases."""
     n = 10 if quick else 200
     # (name, CLI arguments without --t-end, dt [s], length scale h [m], dx [m], N)
     hb, hs = 0.6, 0.12
@@ -48,16 +47,14 @@ def cases(quick):
 def launch(ranks, args, path):
     """The run's output path, or None if mpirun is not installed; a failed run is an error."""
     d, name = os.path.split(os.path.splitext(path)[0])
-    code, err, _, out = run_isph(args, name, d, ranks=ranks)
-    if code is None:
+    try:
+        return run_isph(args, name, d, ranks=ranks).output
+    except MpirunNotFound:
         return None
-    if code != 0:
-        raise RuntimeError(f"isph-petsc run {' '.join(args)} on {ranks} rank(s) failed "
-                           f"(exit {code}): {err.strip()[-600:]}")
-    return out
 
 
 def state(path):
+    """The final particles of an output file, sorted by gid, with its probe p1 and step."""
     with h5py.File(path) as f:
         g = f["particles"]
         o = np.argsort(g["gid"][...])
@@ -68,6 +65,7 @@ def state(path):
 
 
 def compare(a, b, dx, h):
+    """How far state ``b`` ends from the reference ``a``, scaled by dx, sqrt(g h), rho g h."""
     if a["steps"] != b["steps"]:
         raise RuntimeError(f"the restarted run took {b['steps']} steps, the reference "
                            f"{a['steps']}: the comparison would not be at the same time")
@@ -84,11 +82,8 @@ def compare(a, b, dx, h):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=OUT)
-    a = ap.parse_args(argv)
+    """Every case's reference, its 2-rank run and its three restarts, then the table."""
+    a = arg_parser(__doc__).parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for name, args, dt, h, dx, n in cases(a.quick):
@@ -118,25 +113,32 @@ def main(argv=None):
                          {"skipped": "mpirun not found"})
                 rows.append(r)
                 print(r, flush=True)
-    L = ["# Restart equivalence" + (" - quick" if a.quick else ""), "",
-         "Regenerate with `python bench/restart_equivalence.py" + (" --quick" if a.quick else "")
+    write_results(a.out, "restart_equivalence_quick" if a.quick else "restart_equivalence",
+                  {"rows": rows}, table(rows, a.quick))
+
+
+def table(rows, quick):
+    """The markdown: a row per comparison (or why it was skipped)."""
+    cells = []
+    for r in rows:
+        if "skipped" in r:
+            cells.append([r["case"], r["ranks"], "-", "-", f"skipped: {r['skipped']}",
+                          None, None, None, None])
+            continue
+        cells.append([r["case"], r["ranks"], r["restart_step"] or "-", r["steps"],
+                      "yes" if r["bitwise"] else "no", f"{r['dx_max_over_dx']:.1e}",
+                      f"{r['du_max_over_sqrt_gh']:.1e}", f"{r['dp_max_over_rho_g_h']:.1e}",
+                      f"{r['dp1_max_over_rho_g_h']:.1e}"])
+    L = ["# Restart equivalence" + (" - quick" if quick else ""), "",
+         "Regenerate with `python bench/restart_equivalence.py" + (" --quick" if quick else "")
          + "`. A fixed-step run of 2N steps on one rank against N steps, a checkpoint, and N "
          "more from it (ranks: before -> after the restart); -ksp_rtol 1e-12; particles "
          "matched by gid. Differences scaled by dx, sqrt(g h) and rho g h (h: column height "
          "or fill depth).", "",
-         "| case | ranks | restart at step | steps | bitwise | max dx / dx | max du / sqrt(gh) "
-         "| max dp / (rho g h) | probe p1 max diff / (rho g h) |",
-         "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if "skipped" in r:
-            L.append(f"| {r['case']} | {r['ranks']} | - | - | skipped: {r['skipped']} | | | | |")
-            continue
-        L.append(f"| {r['case']} | {r['ranks']} | {r['restart_step'] or '-'} | {r['steps']} | "
-                 f"{'yes' if r['bitwise'] else 'no'} | {r['dx_max_over_dx']:.1e} | "
-                 f"{r['du_max_over_sqrt_gh']:.1e} | {r['dp_max_over_rho_g_h']:.1e} | "
-                 f"{r['dp1_max_over_rho_g_h']:.1e} |")
-    write_results(a.out, "restart_equivalence_quick" if a.quick else "restart_equivalence",
-                  {"rows": rows}, "\n".join(L) + "\n")
+         md_table(["case", "ranks", "restart at step", "steps", "bitwise", "max dx / dx",
+                   "max du / sqrt(gh)", "max dp / (rho g h)", "probe p1 max diff / (rho g h)"],
+                  cells)]
+    return "\n".join(L) + "\n"
 
 
 if __name__ == "__main__":

@@ -10,33 +10,21 @@ Each size runs the default solver (GMRES + ILU(0); on 2 ranks block-Jacobi ILU),
 Times are wall seconds on this machine; on 2 cores the 2-rank run has one core per rank and
 nothing else should be running.
 """
-import argparse
-import json
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
 
-from results_io import mpirun_env, write_results
+from harness import RESULTS, arg_parser, md_table, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-OUT = os.path.join(ROOT, "bench", "results")
-ENV = mpirun_env()
 H = 0.6                  # preset b's column height
 
 
 def run(n, ranks, t_end, work, petsc=()):
-    out = os.path.join(work, f"db{n}_r{ranks}_{'_'.join(petsc).replace('-', '')}.h5")
-    cmd = [sys.executable, "-m", "isph_petsc", "run", "dam_break", "--dx", repr(H / n),
-           "--t-end", repr(t_end), "--snapshot-every", repr(t_end), "--checkpoint-interval", "0",
-           "--output", out, "--quiet", *petsc]
-    if ranks > 1:
-        cmd = [shutil.which("mpirun"), "-n", str(ranks), "--oversubscribe"] + cmd
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=ENV)
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
-    s = json.load(open(os.path.splitext(out)[0] + ".summary.json"))
+    """The dam break at ``n`` rows on ``ranks`` ranks with PETSc options ``petsc``: its row."""
+    args = ["dam_break", "--dx", repr(H / n), "--t-end", repr(t_end), "--snapshot-every",
+            repr(t_end), "--checkpoint-interval", "0"]
+    s = run_isph(args, f"db{n}_r{ranks}_{'_'.join(petsc).replace('-', '')}", work, petsc=petsc,
+                 ranks=ranks).summary
     return {"ranks": ranks, "petsc": " ".join(petsc), "n_fluid": s["n_fluid"], "steps": s["steps"],
             "wall_time_s": s["wall_time_s"], "stage_times_s": s["stage_times_s"],
             "stage_times_s_per_rank": s.get("stage_times_s_per_rank"),
@@ -51,43 +39,45 @@ VARIANTS = [(1, ()), (2, ()), (2, ASM), (1, AMG), (2, AMG)]
 
 
 def name(r):
+    """A row's run in words: ranks and PETSc options."""
     return f"{r['ranks']} rank{'s' if r['ranks'] > 1 else ''}" + (f", {r['petsc']}" if r["petsc"] else "")
 
 
 def table(res):
+    """The markdown: per size, the runs against 1 rank, then the default's stages."""
     L = ["# Speed-up of 2 ranks over 1 (dam break, preset b)", "",
          "Regenerate with `python bench/scaling.py`. Wall seconds on this 2-core machine, nothing "
          "else running; 2 ranks: per stage the slowest rank. The first 0.05 s of the collapse "
          "(27 pressure solves); `halo` is the ghost exchanges and migration.", ""]
     for n, runs in res.items():
         a, b = runs[0], runs[1]
-        L += [f"## {n}x{2 * n}: {a['n_fluid']} fluid particles, {a['steps']} steps", "",
-              "| run | wall [s] | speed-up over 1 rank (same preconditioner; asm: over 1-rank "
-              "ILU) | KSP iterations per solve | owned per rank |", "|---|---|---|---|---|"]
+        rows = []
         for r in runs:
             base = next(x for x in runs if x["ranks"] == 1 and x["petsc"] == r["petsc"]) \
                 if any(x["ranks"] == 1 and x["petsc"] == r["petsc"] for x in runs) else a
             sp = base["wall_time_s"] / r["wall_time_s"]
-            L.append(f"| {name(r)} ({r['pc_type']}) | {r['wall_time_s']:.1f} | "
-                     f"{sp:.2f} | {r['iterations_mean']:.1f} | {r['owned_per_rank'] or '-'} |")
-        L += ["", "Per stage, default preconditioner:", "",
-              "| stage | 1 rank [s] | 2 ranks [s] | speed-up |", "|---|---|---|---|"]
+            rows.append([f"{name(r)} ({r['pc_type']})", f"{r['wall_time_s']:.1f}", f"{sp:.2f}",
+                         f"{r['iterations_mean']:.1f}", r["owned_per_rank"] or "-"])
+        stages = []
         keys = sorted(set(a["stage_times_s"]) | set(b["stage_times_s"]),
                       key=lambda k: -a["stage_times_s"].get(k, 0.0))
         for k in keys:
             t1, t2 = a["stage_times_s"].get(k, 0.0), b["stage_times_s"].get(k, 0.0)
-            sp = f"{t1 / t2:.2f}" if t2 > 0 else "-"
-            L.append(f"| {k} | {t1:.2f} | {t2:.2f} | {sp} |")
-        L.append("")
+            stages.append([k, f"{t1:.2f}", f"{t2:.2f}", f"{t1 / t2:.2f}" if t2 > 0 else "-"])
+        L += [f"## {n}x{2 * n}: {a['n_fluid']} fluid particles, {a['steps']} steps", "",
+              md_table(["run", "wall [s]", "speed-up over 1 rank (same preconditioner; asm: "
+                        "over 1-rank ILU)", "KSP iterations per solve", "owned per rank"], rows),
+              "", "Per stage, default preconditioner:", "",
+              md_table(["stage", "1 rank [s]", "2 ranks [s]", "speed-up"], stages), ""]
     return "\n".join(L)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    """Every variant at every size, then scaling.{json,md} (scaling_partial.* for a subset)."""
+    ap = arg_parser(__doc__, quick=False)
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 200],
                     help="particles over the column height h (100 = the seed's 100x200)")
     ap.add_argument("--t-end", type=float, default=0.05)
-    ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
     work = tempfile.mkdtemp(prefix="isph_scaling_")
     res = {}
@@ -98,11 +88,12 @@ def main(argv=None):
                                                for r in res[n]), flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    write(res, a.out, "scaling" if a.out == OUT and a.sizes == [100, 200] else "scaling_partial")
+    write(res, a.out, "scaling" if a.out == RESULTS and a.sizes == [100, 200] else "scaling_partial")
     return 0
 
 
 def write(res, out, stem):
+    """OUT/STEM.{json,md}, the sizes as strings in the JSON."""
     write_results(out, stem, {str(k): v for k, v in res.items()}, table(res))
 
 

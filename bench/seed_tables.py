@@ -17,7 +17,6 @@
 
 Writes bench/results/seed_tables{,_quick}.{json,md}.
 """
-import argparse
 import json
 import math
 import os
@@ -26,9 +25,8 @@ import tempfile
 
 import numpy as np
 
-from results_io import ROOT, run_isph, write_results
+from harness import RESULTS, arg_parser, md_table, run_isph, write_results
 
-OUT = os.path.join(ROOT, "bench", "results")
 KSPS = ("gmres", "bcgs", "cgs")
 NAMES = {"gmres": "GMRES", "bcgs": "BiCGStab", "cgs": "CGS"}
 
@@ -57,15 +55,17 @@ QUICK = {"dam_break": [("dam_break_10", ["dam_break", "--preset", "b", "--dx", "
 
 
 def run(name, args, ksp, work, from_dir):
+    """One run with ``-ksp_type KSP`` (or read from ``from_dir``): its row, or "failed"."""
     args = [*args, "-ksp_type", ksp]
     command = "isph-petsc run " + " ".join(args)
-    _, err, s, _ = run_isph(args, f"{name}_{ksp}", work, from_dir)
-    if s is None:
-        return {"command": command, "failed": err.strip()[-300:]}
-    return row_of(s, command)
+    run = run_isph(args, f"{name}_{ksp}", work, reuse_dir=from_dir, check=False)
+    if run.summary is None:
+        return {"command": command, "failed": run.stderr.strip()[-300:]}
+    return row_of(run.summary, command)
 
 
 def row_of(s, command, source="seed_tables runs"):
+    """A row of Tables 7-9 from a run's summary."""
     ts = s.get("time_stepping", {})
     lost = ts.get("lost_particles", 0)
     return {"command": command, "wall_time_s": s["wall_time_s"], "steps": s["steps"],
@@ -78,7 +78,7 @@ def row_of(s, command, source="seed_tables runs"):
 def moving_rows():
     """GMRES rows at the sizes the solver comparison did not run, from the moving-boundaries
     study (its commit's code; same defaults)."""
-    path = os.path.join(OUT, "moving_boundaries.json")
+    path = os.path.join(RESULTS, "moving_boundaries.json")
     out = {}
     if not os.path.exists(path):
         return out
@@ -95,13 +95,16 @@ def moving_rows():
 
 
 def slope(Ns, Ts):
+    """The slope of log T against log N (NaN with fewer than two points)."""
     if len(Ns) < 2:
         return math.nan
     return float(np.polyfit(np.log(Ns), np.log(Ts), 1)[0])
 
 
 def table5_ratios():
-    path = os.path.join(OUT, "solver_study.json")
+    """Table 5's GMRES/BiCGStab and GMRES/CGS solve-time ratios, ours (from
+    bench/results/solver_study.json) and the seed's; None without that file."""
+    path = os.path.join(RESULTS, "solver_study.json")
     if not os.path.exists(path):
         return None
     with open(path) as f:
@@ -129,7 +132,8 @@ def explain(work, quick):
     for ksp, pc, extra, what in variants:
         args = ["still_water", "--ny", ny, "--t-end", "0", "-ksp_type", ksp, "-pc_type", pc,
                 *extra, "-isph_no_direct_fallback"]
-        _, err, s, _ = run_isph(args, "sw", work)
+        run = run_isph(args, "sw", work, check=False)
+        s, err = run.summary, run.stderr
         row = {"what": what, "pc": pc, "command": "isph-petsc run " + " ".join(args)}
         if s is None:
             m = re.search(r"did not converge: (\w+) after (\d+) iterations", err)
@@ -143,10 +147,12 @@ def explain(work, quick):
 
 
 def fmt(v, f="{:.0f}"):
+    """``v`` formatted with ``f``, "-" if None or not finite."""
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f.format(v)
 
 
 def tables(res, quick):
+    """The markdown: Table 5's ratios, Tables 7-9 with their slopes, and the explaining runs."""
     L = ["# The seed's Tables 5 and 7-9 on isph_petsc (issue 6, item 2)" + (" - quick" if quick else ""),
          "", "Regenerate with `python bench/seed_tables.py" + (" --quick" if quick else "") + "`. "
          "Our times: wall seconds on this 2-core machine, one core per run (the run's summary "
@@ -156,36 +162,12 @@ def tables(res, quick):
     t5 = res.get("table5")
     if t5:
         L += ["## Table 5: solve time ratios (still water, Ny = 50, from solver_study.json)", "",
-              "| PC | ours GMRES/BiCGStab | ours GMRES/CGS | seed GMRES/BiCGStab | seed GMRES/CGS |",
-              "|---|---|---|---|---|"]
-        for r in t5:
-            L.append(f"| {r['pc']} | {r['ours'][0]:.2f} | {r['ours'][1]:.2f} | {r['seed'][0]:.2f} | "
-                     f"{r['seed'][1]:.2f} |")
-        L.append("")
+              md_table(["PC", "ours GMRES/BiCGStab", "ours GMRES/CGS", "seed GMRES/BiCGStab",
+                        "seed GMRES/CGS"],
+                       [[r["pc"], f"{r['ours'][0]:.2f}", f"{r['ours'][1]:.2f}",
+                         f"{r['seed'][0]:.2f}", f"{r['seed'][1]:.2f}"] for r in t5]), ""]
     for case, rows in res["cases"].items():
-        L += [f"## {SEED_TABLE[case]}: {case}, total run time", "",
-              "| N seed / ours | ours GMRES [s] | ours BiCGStab [s] | ours CGS [s] | seed GMRES / "
-              "BiCGStab / CGS [s] | ours GMRES/BiCGStab, GMRES/CGS | seed | ours, KSP solve only | "
-              "its/solve G / B / C | steps | GMRES ms/step | lost | LU fallbacks | source |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            o = r["ours"]
-            t = [o.get(k, {}).get("wall_time_s") for k in KSPS]
-            it = [o.get(k, {}).get("iterations_mean") for k in KSPS]
-            seed = SEED[case].get(r["N"]) if r["N"] else None
-            ratio = (f"{t[0] / t[1]:.2f}, {t[0] / t[2]:.2f}" if all(t) else "-")
-            ks = [o.get(k, {}).get("ksp_solve_s") for k in KSPS]
-            kratio = (f"{ks[0] / ks[1]:.2f}, {ks[0] / ks[2]:.2f}" if all(ks) else "-")
-            sratio = f"{seed[0] / seed[1]:.2f}, {seed[0] / seed[2]:.2f}" if seed else "-"
-            any_o = next(iter(o.values()), {})
-            fb = "/".join(str(o.get(k, {}).get("fallbacks", "-")) for k in KSPS)
-            lost = "/".join(str(o.get(k, {}).get("lost", "-")) for k in KSPS)
-            L.append(f"| {r['N'] or '-'} / {any_o.get('n_fluid_initial', '-')} | {fmt(t[0])} | "
-                     f"{fmt(t[1])} | {fmt(t[2])} | "
-                     f"{' / '.join(f'{v:.0f}' for v in seed) if seed else '-'} | {ratio} | {sratio} | {kratio} | "
-                     f"{' / '.join(fmt(v, '{:.1f}') for v in it)} | {any_o.get('steps', '-')} | "
-                     f"{fmt(1e3 * t[0] / o['gmres']['steps'] if t[0] else None)} | "
-                     f"{lost} | {fb} | {any_o.get('source', '-')} |")
+        L += [f"## {SEED_TABLE[case]}: {case}, total run time", "", case_table(case, rows)]
         sl = res["slopes"].get(case)
         if sl:
             L += ["", f"Slope of log T against log N, GMRES: ours {fmt(sl['ours'], '{:.2f}')} "
@@ -195,24 +177,80 @@ def tables(res, quick):
         L.append("")
     ex = res.get("explain")
     if ex:
+        cells = [[r["what"], r["pc"], f"failed: {r['failed'][-80:]}", None, None] if "failed" in r
+                 else [r["what"], r["pc"], f"{r['iterations']:.0f}", f"{r['solve_s']:.4f}",
+                       f"{r['error']:.2e}"] for r in ex]
         L += ["## Why the rankings differ: restart length and row scaling (still water, one solve)",
-              "", "| variant | PC | iterations | solve [s] | max rel. error |", "|---|---|---|---|---|"]
-        for r in ex:
-            if "failed" in r:
-                L.append(f"| {r['what']} | {r['pc']} | failed: {r['failed'][-80:]} | | |")
-            else:
-                L.append(f"| {r['what']} | {r['pc']} | {r['iterations']:.0f} | {r['solve_s']:.4f} | "
-                         f"{r['error']:.2e} |")
-        L.append("")
+              "", md_table(["variant", "PC", "iterations", "solve [s]", "max rel. error"], cells),
+              ""]
     return "\n".join(L) + "\n"
 
 
+def case_table(case, rows):
+    """One of Tables 7-9: per particle number our three methods' times and ratios, the seed's."""
+    cells = []
+    for r in rows:
+        o = r["ours"]
+        t = [o.get(k, {}).get("wall_time_s") for k in KSPS]
+        it = [o.get(k, {}).get("iterations_mean") for k in KSPS]
+        seed = SEED[case].get(r["N"]) if r["N"] else None
+        ratio = (f"{t[0] / t[1]:.2f}, {t[0] / t[2]:.2f}" if all(t) else "-")
+        ks = [o.get(k, {}).get("ksp_solve_s") for k in KSPS]
+        kratio = (f"{ks[0] / ks[1]:.2f}, {ks[0] / ks[2]:.2f}" if all(ks) else "-")
+        sratio = f"{seed[0] / seed[1]:.2f}, {seed[0] / seed[2]:.2f}" if seed else "-"
+        any_o = next(iter(o.values()), {})
+        fb = "/".join(str(o.get(k, {}).get("fallbacks", "-")) for k in KSPS)
+        lost = "/".join(str(o.get(k, {}).get("lost", "-")) for k in KSPS)
+        cells.append([f"{r['N'] or '-'} / {any_o.get('n_fluid_initial', '-')}", fmt(t[0]),
+                      fmt(t[1]), fmt(t[2]), " / ".join(f"{v:.0f}" for v in seed) if seed else "-",
+                      ratio, sratio, kratio, " / ".join(fmt(v, "{:.1f}") for v in it),
+                      any_o.get("steps", "-"),
+                      fmt(1e3 * t[0] / o["gmres"]["steps"] if t[0] else None), lost, fb,
+                      any_o.get("source", "-")])
+    return md_table(["N seed / ours", "ours GMRES [s]", "ours BiCGStab [s]", "ours CGS [s]",
+                     "seed GMRES / BiCGStab / CGS [s]", "ours GMRES/BiCGStab, GMRES/CGS", "seed",
+                     "ours, KSP solve only", "its/solve G / B / C", "steps", "GMRES ms/step",
+                     "lost", "LU fallbacks", "source"], cells)
+
+
+def case_rows(case, items, extra, work, from_dir):
+    """A case's rows of Tables 7-9: each run with the three methods, plus the GMRES-only rows
+    ``extra``, by particle number."""
+    rows = []
+    for name, args, N in items:
+        ours = {}
+        for k in KSPS:
+            r = run(name, args, k, work, from_dir)
+            print(f"{name} {k}: " + (f"failed {r['failed']}" if "failed" in r else
+                  f"{r['wall_time_s']:.1f} s, {r['iterations_mean']:.1f} its"), flush=True)
+            if "failed" not in r:
+                ours[k] = r
+        rows.append({"N": N, "ours": ours})
+    for N, r in extra:
+        rows.append({"N": N, "ours": {"gmres": r}})
+    rows.sort(key=lambda r: r["N"] or 0)
+    return rows
+
+
+def slopes(case, rows):
+    """The GMRES time's slopes against N, ours (total, per step, steps) and the seed's; None
+    with fewer than two sizes."""
+    g = [(r["ours"]["gmres"]["n_fluid_initial"], r["ours"]["gmres"]["wall_time_s"],
+          r["ours"]["gmres"]["steps"]) for r in rows if "gmres" in r["ours"]]
+    if case not in SEED or len(g) < 2:
+        return None
+    Ns = sorted(SEED[case])
+    n_, t_, k_ = (np.array(v, float) for v in zip(*g))
+    return {"ours": slope(n_, t_), "N_ours": [int(n) for n in n_],
+            "ours_per_step": slope(n_, t_ / k_), "steps_slope": slope(n_, k_),
+            "seed": slope(Ns, [SEED[case][n][0] for n in Ns])}
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
+    """Every case's runs (or those of --only), the explaining runs, then the tables."""
+    ap = arg_parser(__doc__)
     ap.add_argument("--only", nargs="+", choices=list(RUNS), default=list(RUNS))
     ap.add_argument("--from-dir", default=None)
-    ap.add_argument("--out", default=OUT)
     ap.add_argument("--note", default="", help="a sentence for the header (e.g. the machine's "
                     "load during the runs)")
     a = ap.parse_args(argv)
@@ -222,29 +260,11 @@ def main(argv=None):
     extra = {} if a.quick else moving_rows()
     with tempfile.TemporaryDirectory() as work:
         for case, items in runs.items():
-            rows = []
-            for name, args, N in items:
-                ours = {}
-                for k in KSPS:
-                    r = run(name, args, k, work, a.from_dir)
-                    print(f"{name} {k}: " + (f"failed {r['failed']}" if "failed" in r else
-                          f"{r['wall_time_s']:.1f} s, {r['iterations_mean']:.1f} its"), flush=True)
-                    if "failed" not in r:
-                        ours[k] = r
-                rows.append({"N": N, "ours": ours})
-            for N, r in extra.get(case, []):
-                rows.append({"N": N, "ours": {"gmres": r}})
-            rows.sort(key=lambda r: r["N"] or 0)
+            rows = case_rows(case, items, extra.get(case, []), work, a.from_dir)
             res["cases"][case] = rows
-            g = [(r["ours"]["gmres"]["n_fluid_initial"], r["ours"]["gmres"]["wall_time_s"],
-                  r["ours"]["gmres"]["steps"]) for r in rows if "gmres" in r["ours"]]
-            if case in SEED and len(g) > 1:
-                Ns = sorted(SEED[case])
-                n_, t_, k_ = (np.array(v, float) for v in zip(*g))
-                res["slopes"][case] = {"ours": slope(n_, t_), "N_ours": [int(n) for n in n_],
-                                       "ours_per_step": slope(n_, t_ / k_),
-                                       "steps_slope": slope(n_, k_),
-                                       "seed": slope(Ns, [SEED[case][n][0] for n in Ns])}
+            sl = slopes(case, rows)
+            if sl:
+                res["slopes"][case] = sl
         res["explain"] = explain(work, a.quick)
     write_results(a.out, "seed_tables_quick" if a.quick else "seed_tables", res, tables(res, a.quick))
 

@@ -9,20 +9,15 @@ GMRES + hypre BoomerAMG.
 
 Writes bench/results/size_scaling.{json,md,png} (or *_quick with --quick).
 """
-import argparse
-import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 
 import numpy as np
 
-from results_io import stamp, write_results
+from harness import arg_parser, md_table, run_isph, stamp, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-OUT = os.path.join(ROOT, "bench", "results")
 H = 0.6                                   # preset b's column height (l = 2h: N = 2 n^2)
 SOLVERS = {"gmres+ilu (default)": (), "gmres+boomeramg": ("-pc_type", "hypre",
                                                           "-pc_hypre_type", "boomeramg")}
@@ -31,24 +26,17 @@ PER_STEP = ("viscosity", "predict", "neighbours", "density", "free_surface", "pr
 
 
 def run(n, t_end, petsc, work):
-    """One run in its own process; its peak RSS from wait4 (kB on Linux)."""
-    out = os.path.join(work, f"db{n}.h5")
-    cmd = [sys.executable, "-m", "isph_petsc", "run", "dam_break", "--dx", repr(H / n),
-           "--t-end", repr(t_end), "--snapshot-every", repr(t_end), "--checkpoint-interval",
-           "0", "--output", out, "--quiet", *petsc]
-    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(p.pid, 0)
-    err = p.stderr.read().decode()
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{err[-2000:]}")
-    s = json.load(open(os.path.splitext(out)[0] + ".summary.json"))
+    """One run in its own process, with its peak RSS."""
+    done = run_isph(["dam_break", "--dx", repr(H / n), "--t-end", repr(t_end), "--snapshot-every",
+                     repr(t_end), "--checkpoint-interval", "0"], f"db{n}", work, petsc=petsc)
+    s = done.summary
     steps = s["steps"]                    # pressure solves: the initial one + the time steps
     st = s["stage_times_s"]
     return {"n": n, "n_fluid": s["n_fluid"], "n_total": s["n_fluid"] + s["n_wall"] + s["n_dummy"],
             "solves": steps, "per_solve_s": {k: st.get(k, 0.0) / steps for k in PER_STEP},
             "iterations_mean": s["solver"]["iterations_mean"],
             "iterations_max": s["solver"]["iterations_max"], "wall_time_s": s["wall_time_s"],
-            "peak_rss_mb": usage.ru_maxrss / 1024.0}
+            "peak_rss_mb": done.peak_rss_mb}
 
 
 def exponent(ns, ts):
@@ -59,6 +47,8 @@ def exponent(ns, ts):
 
 
 def table(res):
+    """The markdown: per solver, a row per size, then per stage the time against N and its
+    exponent."""
     L = ["# Time per step against particle number (dam break b, one rank)", "",
          "Regenerate with `python bench/size_scaling.py`. Seconds per pressure solve (the "
          "initial one and each step of the first 0.04 s of the collapse, 21 solves; the first "
@@ -68,23 +58,13 @@ def table(res):
     for name, runs in res.items():
         N = [r["n_fluid"] for r in runs]
         L += [f"## {name}", "",
-              "| fluid N | KSP iterations mean / max | wall [s] | per solve [s] | peak RSS [MB] | "
-              "RSS per particle [kB] |", "|---|---|---|---|---|---|"]
-        for r in runs:
-            tot = sum(r["per_solve_s"].values())
-            L.append(f"| {r['n_fluid']} | {r['iterations_mean']:.1f} / {r['iterations_max']} | "
-                     f"{r['wall_time_s']:.1f} | {tot:.3f} | {r['peak_rss_mb']:.0f} | "
-                     f"{1024 * r['peak_rss_mb'] / r['n_total']:.1f} |")
-        L += ["", "| stage | " + " | ".join(f"{n}" for n in N) + " | exponent k |",
-              "|---|" + "---|" * (len(N) + 1)]
-        keys = sorted(PER_STEP, key=lambda k: -runs[-1]["per_solve_s"][k])
-        for k in keys + ["total"]:
-            ts = [sum(r["per_solve_s"].values()) if k == "total" else r["per_solve_s"][k]
-                  for r in runs]
-            if max(ts) <= 0:
-                continue
-            L.append(f"| {k} | " + " | ".join(f"{t * 1e3:.1f} ms" for t in ts) +
-                     f" | {exponent(N, ts):.2f} |")
+              md_table(["fluid N", "KSP iterations mean / max", "wall [s]", "per solve [s]",
+                        "peak RSS [MB]", "RSS per particle [kB]"],
+                       [[r["n_fluid"], f"{r['iterations_mean']:.1f} / {r['iterations_max']}",
+                         f"{r['wall_time_s']:.1f}", f"{sum(r['per_solve_s'].values()):.3f}",
+                         f"{r['peak_rss_mb']:.0f}", f"{1024 * r['peak_rss_mb'] / r['n_total']:.1f}"]
+                        for r in runs]),
+              "", stage_table(runs)]
         its = [r["iterations_mean"] for r in runs]
         a, b = runs[0], runs[-1]
         marginal = 1024 * (b["peak_rss_mb"] - a["peak_rss_mb"]) / (b["n_total"] - a["n_total"])
@@ -95,7 +75,22 @@ def table(res):
     return "\n".join(L)
 
 
+def stage_table(runs):
+    """Per stage (and in total) the time per solve at each size and the fitted exponent."""
+    N = [r["n_fluid"] for r in runs]
+    rows = []
+    keys = sorted(PER_STEP, key=lambda k: -runs[-1]["per_solve_s"][k])
+    for k in keys + ["total"]:
+        ts = [sum(r["per_solve_s"].values()) if k == "total" else r["per_solve_s"][k]
+              for r in runs]
+        if max(ts) <= 0:
+            continue
+        rows.append([k, *(f"{t * 1e3:.1f} ms" for t in ts), f"{exponent(N, ts):.2f}"])
+    return md_table(["stage", *N, "exponent k"], rows)
+
+
 def figure(res, path):
+    """Time per solve per stage against N, log-log, a panel per solver, to ``path``."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -120,10 +115,8 @@ def figure(res, path):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=OUT)
-    a = ap.parse_args(argv)
+    """Every size with both solvers, then size_scaling{,_quick}.{json,md,png}."""
+    a = arg_parser(__doc__).parse_args(argv)
     sizes, t_end = ([20, 28], 0.01) if a.quick else ([50, 71, 100, 141, 200], 0.04)
     work = tempfile.mkdtemp(prefix="isph_size_")
     res = {}

@@ -12,21 +12,15 @@ pressure p1 over the run (in rho g h) and the largest difference of the surge fr
 
 Writes bench/results/solver_options{,_quick}.{json,md}.
 """
-import argparse
-import json
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
 
 import h5py
 import numpy as np
 
-from results_io import write_results
+from harness import arg_parser, md_table, run_isph, write_results
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-OUT = os.path.join(ROOT, "bench", "results")
 H, G = 0.6, 9.81
 VARIANTS = [
     ("default (warm start, PC every step, GMRES(30), left)", ()),
@@ -42,15 +36,12 @@ VARIANTS = [
 
 
 def run(dx, t_end, petsc, work, tag):
-    out = os.path.join(work, f"{tag}.h5")
-    cmd = [sys.executable, "-m", "isph_petsc", "run", "dam_break", "--dx", repr(dx), "--t-end",
-           repr(t_end), "--checkpoint-interval", "0", "--snapshot-every", repr(t_end),
-           "--output", out, "--quiet", *petsc]
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    if p.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
-    s = json.load(open(os.path.splitext(out)[0] + ".summary.json"))
-    with h5py.File(out) as f:
+    """The dam break with PETSc options ``petsc``: (its row, its probe histories)."""
+    done = run_isph(["dam_break", "--dx", repr(dx), "--t-end", repr(t_end),
+                     "--checkpoint-interval", "0", "--snapshot-every", repr(t_end)], tag, work,
+                    petsc=petsc)
+    s = done.summary
+    with h5py.File(done.output) as f:
         hist = {k: f["probes"][k][...] for k in ("time", "p1", "front")}
     st = s["stage_times_s"]
     return {"petsc": " ".join(petsc), "iterations_mean": s["solver"]["iterations_mean"],
@@ -77,27 +68,26 @@ def errors(hist, ref):
 
 
 def table(rows, dx, t_end):
+    """The markdown: a row per variant against the default."""
     base = rows[0]
     L = ["# Solver options beyond the seed (dam break b)", "",
          f"Regenerate with `python bench/solver_options.py`. dx = {dx:g} m, to t = {t_end:.3f} s "
          f"({base['steps']} pressure solves), one rank, rtol 1e-6; the solver time is "
          "ksp_solve + petsc_assembly (the matrix and the preconditioner's set-up); errors "
          "against the same run at rtol 1e-10.", "",
-         "| variant | PETSc options | iterations per solve | solver [s] | speed-up | front max "
-         f"diff, t sqrt(g/h) <= {SMOOTH_T_STAR:g} [h] | p1 rms diff, whole run (impact: "
-         "chaotic) [rho g h] | direct fallbacks |", "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        L.append(f"| {r['name']} | `{r['petsc'] or '(none)'}` | {r['iterations_mean']:.1f} | "
-                 f"{r['solver_s']:.2f} | {base['solver_s'] / r['solver_s']:.2f} | "
-                 f"{r['front_max_diff']:.2e} | {r['p1_rms_diff']:.2e} | {r['fallbacks']} |")
+         md_table(["variant", "PETSc options", "iterations per solve", "solver [s]", "speed-up",
+                   f"front max diff, t sqrt(g/h) <= {SMOOTH_T_STAR:g} [h]",
+                   "p1 rms diff, whole run (impact: chaotic) [rho g h]", "direct fallbacks"],
+                  [[r["name"], f"`{r['petsc'] or '(none)'}`", f"{r['iterations_mean']:.1f}",
+                    f"{r['solver_s']:.2f}", f"{base['solver_s'] / r['solver_s']:.2f}",
+                    f"{r['front_max_diff']:.2e}", f"{r['p1_rms_diff']:.2e}", r["fallbacks"]]
+                   for r in rows])]
     return "\n".join(L) + "\n"
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=OUT)
-    a = ap.parse_args(argv)
+    """The reference and every variant, then solver_options{,_quick}.{json,md}."""
+    a = arg_parser(__doc__).parse_args(argv)
     dx, ts = (H / 10, 1.0) if a.quick else (H / 40, 3.0)
     t_end = ts * np.sqrt(H / G)
     work = tempfile.mkdtemp(prefix="isph_opts_")

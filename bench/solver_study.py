@@ -25,23 +25,17 @@ The tables are printed as markdown and written to ``OUT/solver_study.md``; the r
 run's command line, summary or error, plus machine information) go to ``OUT/solver_study.json``.
 OUT is ``bench/results`` unless ``--out`` says otherwise.
 """
-import argparse
 import datetime
-import json
 import platform
 import re
 import shlex
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parent
-sys.path.insert(0, str(HERE))
-from results_io import write_json, write_md  # noqa: E402
+from harness import CLI, arg_parser, md_table, run_isph, write_json, write_md
 
 METHODS = ("cgs", "bcgs", "gmres")
 METHOD_NAMES = {"cgs": "CGS", "bcgs": "BiCGStab", "gmres": "GMRES"}
@@ -75,43 +69,28 @@ DIVERGED_RE = re.compile(r"did not converge: (\w+) after (\d+) iterations")
 
 
 # --- Running the CLI -----------------------------------------------------------------------
-def find_cli():
-    """The isph-petsc entry point of the interpreter running this script (the project venv)."""
-    for candidate in (Path(sys.executable).parent / "isph-petsc", REPO / ".venv" / "bin" / "isph-petsc"):
-        if candidate.exists():
-            return str(candidate)
-    found = shutil.which("isph-petsc")
-    if found:
-        return found
-    sys.exit("solver_study: cannot find the isph-petsc command; run with the project's "
-             ".venv/bin/python")
-
-
 class Runner:
     """Runs still-water configurations one at a time in a scratch directory."""
 
-    def __init__(self, cli, workdir):
-        self.cli = cli
-        self.workdir = Path(workdir)
+    def __init__(self, workdir):
+        """Runs go to ``workdir`` (runNNN.h5 and runNNN.summary.json)."""
+        self.workdir = str(workdir)
         self.count = 0
 
     def run(self, ny, ksp, pc, rtol):
         """One CLI run; returns a record with the command, status and summary (None if failed)."""
         self.count += 1
         tag = f"run{self.count:03d}"
-        summary_path = self.workdir / f"{tag}.json"
-        cmd = [self.cli, "run", "still_water", "--ny", str(ny),
-               "--summary", str(summary_path), "--output", str(self.workdir / f"{tag}.h5"),
-               "--quiet", "-ksp_type", ksp, "-pc_type", pc, "-ksp_rtol", f"{rtol:g}"]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=self.workdir, capture_output=True, text=True, timeout=300)
-        elapsed = time.perf_counter() - t0
+        proc = run_isph(["still_water", "--ny", str(ny)], tag, self.workdir,
+                        petsc=["-ksp_type", ksp, "-pc_type", pc, "-ksp_rtol", f"{rtol:g}"],
+                        timeout=300, check=False)
+        elapsed = proc.elapsed_s
         record = {"ny": ny, "ksp": ksp, "pc": pc, "rtol": rtol,
-                  "command": shlex.join(cmd), "returncode": proc.returncode,
+                  "command": shlex.join(proc.command), "returncode": proc.returncode,
                   "process_time_s": round(elapsed, 4), "stderr": proc.stderr.strip(),
                   "summary": None, "converged": False, "reason": None, "iterations": None}
         if proc.returncode == 0:
-            summary = json.loads(summary_path.read_text())
+            summary = proc.summary
             solver = summary["solver"]
             record.update(summary=summary, converged=bool(solver["all_converged"]),
                           reason=",".join(solver.get("reasons", [])) or None,
@@ -130,18 +109,22 @@ class Runner:
 
 # --- Formatting helpers --------------------------------------------------------------------
 def metric(record, key):
+    """A metric of the run's summary, None if it failed."""
     return record["summary"]["metrics"][key] if record["summary"] else None
 
 
 def stage(record, key):
+    """A stage time of the run's summary, None if it failed."""
     return record["summary"]["stage_times_s"][key] if record["summary"] else None
 
 
 def fmt(value, spec):
+    """``value`` formatted with ``spec``, a dash if None."""
     return "—" if value is None else format(value, spec)
 
 
 def status_text(record):
+    """The "converged" cell: yes, no (with the reason) or DIVERGED (exit non-zero)."""
     if record["converged"]:
         return "yes"
     if record["returncode"] == 0:  # finished but the summary says not converged
@@ -149,18 +132,14 @@ def status_text(record):
     return f"**DIVERGED** ({record['reason']})"
 
 
-def markdown_table(header, rows):
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
 def rel_dev(value, exact):
+    """|value - exact| / exact, None if value is."""
     return None if value is None else abs(value - exact) / exact
 
 
 # --- The three tables ----------------------------------------------------------------------
 def table4(runner, nys):
+    """Table 4: (markdown, records)."""
     records = [runner.run(ny, ksp, "ilu", DEFAULT_RTOL) for ny in nys for ksp in METHODS]
     rows = []
     for r in records:
@@ -176,12 +155,13 @@ def table4(runner, nys):
     header = ["Ny", "Method", "analytic h−dy", "ours p/ρg", "seed p/ρg", "ours rel. dev.",
               "seed rel. dev.", "iterations", "converged"]
     text = (f"### Table 4 — probe pressure p/(ρg), ILU, rtol {DEFAULT_RTOL:g}\n\n"
-            + markdown_table(header, rows)
+            + md_table(header, rows)
             + "\n\nRelative deviation = |p − p_exact| / p_exact, with p_exact = h − dy at the probe.")
     return text, records
 
 
 def table5(runner, pcs, repeats):
+    """Table 5: (markdown, the groups of repeated runs)."""
     groups = []
     for pc in pcs:
         for ksp in METHODS:
@@ -211,7 +191,7 @@ def table5(runner, pcs, repeats):
     header = ["PC", "Method", "ours its", "ours matvecs", "ours solve [s]", "ours setup [s]",
               "converged", "seed its", "seed matvecs", "seed time [s]"]
     text = (f"### Table 5 — iterations and solve time, Ny = {TABLE5_NY}, rtol {DEFAULT_RTOL:g}\n\n"
-            + markdown_table(header, rows)
+            + md_table(header, rows)
             + f"\n\nSolve time is `stage_times_s.ksp_solve`, the minimum over {repeats} "
             f"repetition(s); setup is `stage_times_s.petsc_assembly` (matrix creation plus PC "
             "set-up, e.g. the ILU factorisation), also the minimum. CGS and BiCGStab do 2 "
@@ -225,6 +205,7 @@ def table5(runner, pcs, repeats):
 
 
 def table6(runner, rtols):
+    """Table 6: (markdown, records)."""
     records = [runner.run(TABLE6_NY, ksp, "ilu", rtol) for ksp in METHODS for rtol in rtols]
     rows = []
     for r in records:
@@ -242,7 +223,7 @@ def table6(runner, rtols):
               "seed probe rel. dev.", "ours max rel. error",
               "iterations", "true residual", "converged reason"]
     text = (f"### Table 6 — effect of rtol, Ny = {TABLE6_NY}, ILU\n\n"
-            + markdown_table(header, rows)
+            + md_table(header, rows)
             + f"\n\nThe absolute tolerance is left at its default, atol = {DEFAULT_ATOL:g}, so a "
             "run can also stop on CONVERGED_ATOL; the reason PETSc reported is shown as is. "
             "PETSc's residual test uses the (left-)preconditioned residual norm for these "
@@ -253,6 +234,7 @@ def table6(runner, rtols):
 
 # --- Machine information -------------------------------------------------------------------
 def cpu_model():
+    """The CPU's model name."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.lower().startswith("model name"):
@@ -263,6 +245,7 @@ def cpu_model():
 
 
 def petsc_version():
+    """PETSc's version tuple as a string, from a child process (this one starts no PETSc)."""
     code = ("import petsc4py; petsc4py.init(); from petsc4py import PETSc; "
             "print(PETSc.Sys.getVersion())")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -270,6 +253,7 @@ def petsc_version():
 
 
 def machine_info():
+    """Platform, CPU, Python, PETSc and the date."""
     return {"platform": platform.platform(), "cpu_model": cpu_model(),
             "python": platform.python_version(), "petsc_version": petsc_version(),
             "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds")}
@@ -277,14 +261,11 @@ def machine_info():
 
 # --- Main ----------------------------------------------------------------------------------
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="smoke test: Ny = 30 for Table 4, ILU only for Table 5, "
-                             "rtol 1e-6/1e-10 for Table 6, one repetition")
-    parser.add_argument("--out", type=Path, default=HERE / "results",
-                        help="directory for solver_study.md and solver_study.json "
-                             "(default: bench/results)")
-    args = parser.parse_args(argv)
+    """Tables 4-6, then solver_study.{json,md} in --out."""
+    args = arg_parser(__doc__.split("\n\n")[0],
+                      quick="smoke test: Ny = 30 for Table 4, ILU only for Table 5, "
+                            "rtol 1e-6/1e-10 for Table 6, one repetition").parse_args(argv)
+    out = Path(args.out)
 
     if args.quick:
         nys, pcs, rtols, repeats = (30,), ("ilu",), (1e-6, 1e-10), 1
@@ -292,11 +273,11 @@ def main(argv=None):
         nys, pcs, rtols, repeats = (30, 40, 50), ("none", "jacobi", "ilu"), \
             (1e-5, 1e-6, 1e-10, 1e-15), 3
 
-    cli = find_cli()
+    cli = shlex.join(CLI)
     info = machine_info()
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="solver_study_") as tmp:
-        runner = Runner(cli, tmp)
+        runner = Runner(tmp)
         t4_text, t4_data = table4(runner, nys)
         t5_text, t5_data = table5(runner, pcs, repeats)
         t6_text, t6_data = table6(runner, rtols)
@@ -317,8 +298,8 @@ def main(argv=None):
     markdown = "\n\n".join(parts) + "\n"
     print(markdown)
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_md(str(args.out / "solver_study.md"), markdown)
+    out.mkdir(parents=True, exist_ok=True)
+    write_md(str(out / "solver_study.md"), markdown)
     data = {"mode": mode, "machine": info, "cli": cli, "total_wall_time_s": round(total, 3),
             "n_runs": runner.count, "repeats": repeats, "default_rtol": DEFAULT_RTOL,
             "default_atol": DEFAULT_ATOL,
@@ -326,8 +307,8 @@ def main(argv=None):
                      "table6": {k: {f"{rt:g}": v for rt, v in d.items()}
                                 for k, d in SEED_T6.items()}},
             "table4": t4_data, "table5": t5_data, "table6": t6_data}
-    write_json(str(args.out / "solver_study.json"), data)
-    print(f"wrote {args.out / 'solver_study.md'} and {args.out / 'solver_study.json'} "
+    write_json(str(out / "solver_study.json"), data)
+    print(f"wrote {out / 'solver_study.md'} and {out / 'solver_study.json'} "
           f"({total:.1f} s)", file=sys.stderr)
     return 0
 

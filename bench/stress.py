@@ -39,7 +39,6 @@ of dt u_max / dx, with u_max the fastest particle.
 
 Writes bench/results/stress{,_quick}.{json,md}.
 """
-import argparse
 import math
 import json
 import os
@@ -49,9 +48,8 @@ import tempfile
 import h5py
 import numpy as np
 
-from results_io import ROOT, run_isph, write_results
+from harness import arg_parser, md_table, run_isph, write_results
 
-OUT = os.path.join(ROOT, "bench", "results")
 G = 9.81
 FLUID = 0
 
@@ -148,21 +146,39 @@ def energies(path):
     return {k: np.array(v) for k, v in out.items()}, dx, rho0, cn
 
 
+def judge_solver_failure(kind, rc, err, path):
+    """The solver-failure scenarios: with the LU fallback ("fallback") the run completes and
+    counts its fallbacks; without it ("nofallback") it stops with exit 3 naming the reason."""
+    if kind == "nofallback":
+        m = re.search(r"did not converge: (\w+) after (\d+)", err)
+        return [("stops with exit 3 naming the reason", f"exit {rc}, "
+                 f"{m.group(1) if m else err.strip()[-80:]}",
+                 rc == 3 and m is not None and m.group(1) == "DIVERGED_MAX_IT")], {}
+    s = json.load(open(os.path.splitext(path)[0] + ".summary.json"))
+    fb, n = s["solver"]["direct_fallbacks"], s["steps"]
+    return [("completes, every failed solve counted as an LU fallback",
+             f"exit {rc}, {fb} fallbacks in {n} solves", rc == 0 and fb > 0)], {"fallbacks": fb}
+
+
+def judge_droplet(extra, path, dx):
+    """The lone droplet's free fall while it is more than a kernel support above the water."""
+    with h5py.File(path) as f:
+        t = f["probes"]["time"][...]
+        y = f["probes"]["droplet_y"][...]
+        hs = float(json.loads(f["meta"].attrs["numerics"])["h_factor"]) * dx
+    exact = extra["Y"] - 0.5 * G * t ** 2
+    free = y > extra["h"] + 2.0 * hs          # more than a support above the surface
+    dev = float(np.abs(y - exact)[free].max())
+    return [("free fall while isolated: |y - (Y - g t^2/2)| <= 1e-9 m",
+             f"{dev:.1e} m over {int(free.sum())} steps", dev <= 1e-9 and free.sum() > 10)], \
+        {"free_fall_error": dev, "isolated_steps": int(free.sum())}
+
+
 def judge(kind, extra, rc, err, path):
     """[(criterion, measured, passed)] and a few figures."""
-    crit = []
     if kind == "fallback" or kind == "nofallback":
-        if kind == "nofallback":
-            m = re.search(r"did not converge: (\w+) after (\d+)", err)
-            crit.append(("stops with exit 3 naming the reason", f"exit {rc}, "
-                         f"{m.group(1) if m else err.strip()[-80:]}",
-                         rc == 3 and m is not None and m.group(1) == "DIVERGED_MAX_IT"))
-            return crit, {}
-        s = json.load(open(os.path.splitext(path)[0] + ".summary.json"))
-        fb, n = s["solver"]["direct_fallbacks"], s["steps"]
-        crit.append(("completes, every failed solve counted as an LU fallback",
-                     f"exit {rc}, {fb} fallbacks in {n} solves", rc == 0 and fb > 0))
-        return crit, {"fallbacks": fb}
+        return judge_solver_failure(kind, rc, err, path)
+    crit = []
     crit.append(("ends at t_end, exit 0 (no NaN, no collapse)", f"exit {rc}"
                  + (f": {err.strip().splitlines()[-1][:120]}" if rc and err.strip() else ""), rc == 0))
     if rc != 0:
@@ -192,16 +208,9 @@ def judge(kind, extra, rc, err, path):
                      "sqrt(g h)", um < 1e-3 * math.sqrt(G * h)))
         figs.update(p_error=perr, max_speed=um, pinned=int(pinned.max()))
     elif kind == "droplet":
-        with h5py.File(path) as f:
-            t = f["probes"]["time"][...]
-            y = f["probes"]["droplet_y"][...]
-            hs = float(json.loads(f["meta"].attrs["numerics"])["h_factor"]) * dx
-        exact = extra["Y"] - 0.5 * G * t ** 2
-        free = y > extra["h"] + 2.0 * hs          # more than a support above the surface
-        dev = float(np.abs(y - exact)[free].max())
-        crit.append(("free fall while isolated: |y - (Y - g t^2/2)| <= 1e-9 m",
-                     f"{dev:.1e} m over {int(free.sum())} steps", dev <= 1e-9 and free.sum() > 10))
-        figs.update(free_fall_error=dev, isolated_steps=int(free.sum()))
+        c, f = judge_droplet(extra, path, dx)
+        crit += c
+        figs.update(f)
     elif kind == "still":
         h = extra["h"]
         perr = s["metrics"]["p_error_max_rel"]
@@ -281,25 +290,15 @@ def limits(rows):
 
 
 def table(rows, quick):
+    """The markdown: every criterion of every scenario, their figures, then the sweeps."""
+    crit = [[r["name"] if i == 0 else "", c, m, "pass" if ok else "**FAIL**"]
+            for r in rows for i, (c, m, ok) in enumerate(r["criteria"])]
     L = ["# Stability stress suite (issue 7, item 1)" + (" - quick" if quick else ""), "",
          "Regenerate with `python bench/stress.py" + (" --quick" if quick else "") + "`. "
          "Each row is one `isph-petsc run` (command in the JSON); the criteria are in the "
          "script's docstring. C: nominal Courant number; C95: 95th percentile of dt u_max/dx.",
-         "", "| scenario | criterion | measured | pass |", "|---|---|---|---|"]
-    for r in rows:
-        for i, (c, m, ok) in enumerate(r["criteria"]):
-            L.append(f"| {r['name'] if i == 0 else ''} | {c} | {m} | {'pass' if ok else '**FAIL**'} |")
-    L += ["", "| scenario | C | C95 | u_max [m/s] | steps | lost | energy gain | wall [s] |",
-          "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        f = r["figures"]
-
-        def g(k, fmt="{:.3g}"):
-            v = f.get(k)
-            return "-" if v is None else fmt.format(v)
-        L.append(f"| {r['name']} | {g('C_nominal', '{:.2f}')} | {g('C95', '{:.2f}')} | "
-                 f"{g('u_max')} | {g('steps', '{}')} | {g('lost', '{}')} | "
-                 f"{g('energy_gain', '{:+.2e}')} | {g('wall_time_s', '{:.0f}')} |")
+         "", md_table(["scenario", "criterion", "measured", "pass"], crit), "",
+         figures_table(rows)]
     lim = limits(rows)
     if lim:
         L += ["", "Time-step sweeps: fixed step (dt* = dt sqrt(g/h), h the column height or the "
@@ -307,33 +306,55 @@ def table(rows, quick):
               "by the criteria above. A failure is a blow-up only where it says so.", "",
               "The limit is the top of the unbroken run of passing values from the smallest "
               "that passes; '>=' where that is the largest value swept (for --courant, 2 is "
-              "the largest the option takes).", "",
-              "| case | step | swept | pass | stable limit | fails (measured) |",
-              "|---|---|---|---|---|---|"]
-        for m in lim:
-            fmt = lambda vs: ", ".join(f"{v:g}" for v in vs) or "none"
-            top = ("none" if m["limit"] is None else
-                   (">= " if m["limit_is_top"] else "") + f"{m['limit']:g}")
-            fl = "; ".join(f"{f['value']:g}: " + ("blow-up, " if f["blew_up"] else "")
-                           + f["failed"] for f in m["failures"]) or "-"
-            L.append(f"| {m['case']} | {m['mode']} | {fmt(m['values'])} | {fmt(m['passing'])} "
-                     f"| {top} | {fl} |")
+              "the largest the option takes).", "", limits_table(lim)]
     return "\n".join(L) + "\n"
 
 
+def figures_table(rows):
+    """A row per scenario: Courant numbers, speed, steps, lost particles, energy, wall time."""
+    cells = []
+    for r in rows:
+        f = r["figures"]
+
+        def g(k, fmt="{:.3g}"):
+            """Figure ``k`` formatted, "-" if the run has none."""
+            v = f.get(k)
+            return "-" if v is None else fmt.format(v)
+        cells.append([r["name"], g("C_nominal", "{:.2f}"), g("C95", "{:.2f}"), g("u_max"),
+                      g("steps", "{}"), g("lost", "{}"), g("energy_gain", "{:+.2e}"),
+                      g("wall_time_s", "{:.0f}")])
+    return md_table(["scenario", "C", "C95", "u_max [m/s]", "steps", "lost", "energy gain",
+                     "wall [s]"], cells)
+
+
+def limits_table(lim):
+    """A row per swept family: the values, those passing, the stable limit and the failures."""
+    def values(vs):
+        """The swept values, comma-separated, "none" if empty."""
+        return ", ".join(f"{v:g}" for v in vs) or "none"
+    cells = []
+    for m in lim:
+        top = ("none" if m["limit"] is None else
+               (">= " if m["limit_is_top"] else "") + f"{m['limit']:g}")
+        fl = "; ".join(f"{f['value']:g}: " + ("blow-up, " if f["blew_up"] else "")
+                       + f["failed"] for f in m["failures"]) or "-"
+        cells.append([m["case"], m["mode"], values(m["values"]), values(m["passing"]), top, fl])
+    return md_table(["case", "step", "swept", "pass", "stable limit", "fails (measured)"], cells)
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
+    """Every scenario (or those of --only), judged, then stress{,_quick}.{json,md}."""
+    ap = arg_parser(__doc__)
     ap.add_argument("--keep-dir", default=None)
     ap.add_argument("--only", nargs="*", default=None, help="scenario names (default: all)")
-    ap.add_argument("--out", default=OUT)
     a = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for name, kind, args, extra in scenarios(a.quick):
             if a.only and name not in a.only:
                 continue
-            rc, err, _, path = run_isph(args, name, a.keep_dir or work, a.keep_dir)
+            run = run_isph(args, name, a.keep_dir or work, reuse_dir=a.keep_dir, check=False)
+            rc, err, path = run.returncode, run.stderr, run.output
             crit, figs = judge(kind, extra, rc, err, path)
             crit = [(c, m, bool(ok)) for c, m, ok in crit]
             rows.append({"name": name, "command": "isph-petsc run " + " ".join(args),

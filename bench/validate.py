@@ -53,12 +53,12 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_io import ROOT, bench_provenance, run_isph, stamp, write_json  # noqa: E402
+from harness import (RESULTS, ROOT, bench_provenance, md_table, plot, run_isph,  # noqa: E402
+                     stamp, write_json)
 
 sys.path.insert(0, ROOT)
 from isph_petsc import refdata  # noqa: E402
 
-RESULTS = os.path.join(ROOT, "bench", "results")
 DOCS = os.path.join(ROOT, "docs")
 REPORT = os.path.join(DOCS, "validation.md")
 LEVELS = ("quick", "seed", "full")
@@ -82,12 +82,15 @@ def run(name, case, args, minutes, kind, ref):
 
 
 def manufactured(ns, jitter):
+    """The manufactured problem's convergence series over ``ns`` on a cloud jittered by
+    ``jitter``."""
     return {"name": f"manufactured_jitter{jitter:g}", "case": "manufactured", "ns": list(ns),
             "jitter": jitter, "minutes": 0.1 * len(ns), "kind": "manufactured",
             "reference": "p = sin(pi x) sin(pi y), analytic"}
 
 
 def dam_a(n, a=L_A, tag=""):
+    """Dam break a (column width ``a``) at n x 2n against Martin & Moyce's front."""
     ref = "Martin & Moyce (1952), a = 2.25 in" if a == L_A else "Martin & Moyce (1952), a = 1.125 in"
     return run(f"dam_break_a{tag}_{n}x{2 * n}", "dam_break",
                ["--preset", "a", "--l", f"{a:g}", "--h", f"{2 * a:g}", "--dx", f"{a / n:.10g}"],
@@ -95,6 +98,7 @@ def dam_a(n, a=L_A, tag=""):
 
 
 def dam_ko(dx):
+    """Koshizuka & Oka's dam break at ``dx``, against their front."""
     # Koshizuka & Oka's column L x 2L in a 4L x 4L tank (PySPH's dam_break_2d, L = 1 m)
     return run(f"dam_break_ko_dx{dx:g}", "dam_break",
                ["--l", "1", "--h", "2", "--w", "4", "--tank-height", "4", "--dx", f"{dx:g}",
@@ -103,31 +107,37 @@ def dam_ko(dx):
 
 
 def dam_b(n):
+    """Dam break b at n x 2n against Buchner's wall pressure."""
     return run(f"dam_break_b_{n}x{2 * n}", "dam_break", ["--preset", "b", "--dx", f"{0.6 / n:.10g}"],
                0.6 * (n / 40) ** 3, "wall_pressure", "Buchner (2002) / Zhou et al. (1999)")
 
 
 def still(ny):
+    """Still water at ``ny`` against the hydrostatic pressure."""
     return run(f"still_water_ny{ny}", "still_water", ["--ny", str(ny)], 0.05, "hydrostatic",
                "p = rho g (h - y), analytic")
 
 
 def slosh(ny, minutes):
+    """The seed's sloshing tank at ``ny``: impact intervals against the forcing period."""
     return run(f"sloshing_seed_ny{ny}", "sloshing", ["--ny", str(ny)], minutes, "sloshing_period",
                "forcing period T0 = 1.5 s")
 
 
 def faltinsen(ny, minutes):
+    """Faltinsen's sloshing preset at ``ny`` against the record."""
     return run(f"sloshing_faltinsen_ny{ny}", "sloshing", ["--preset", "faltinsen", "--ny", str(ny)],
                minutes, "faltinsen", "Faltinsen et al. (2000) record")
 
 
 def solitary(ny, minutes):
+    """The seed's solitary wave at ``ny`` against its amplitude."""
     return run(f"solitary_wave_ny{ny}", "solitary_wave", ["--ny", str(ny)], minutes, "solitary",
                "solitary amplitude a (Boussinesq)")
 
 
 def grilli(ny, minutes):
+    """Grilli's shoaling preset at ``ny`` against the gauge records."""
     return run(f"solitary_grilli_ny{ny}", "solitary_wave", ["--preset", "grilli", "--ny", str(ny)],
                minutes, "grilli", "Grilli et al. (1994) gauges")
 
@@ -216,12 +226,15 @@ def one(spec, work, figdir):
 
 
 def _one(spec, work, figdir):
+    """``one`` without the safety net: the run (or the manufactured series), its figures and
+    checks."""
     if spec["case"] == "manufactured":
         rec = {**spec, **run_manufactured(spec)}
     else:
         t = time.perf_counter()
-        code, err, summary, out = run_isph([spec["case"], *spec["args"]], spec["name"], work,
-                                           timeout=RUN_TIMEOUT_S)
+        done = run_isph([spec["case"], *spec["args"]], spec["name"], work,
+                        timeout=RUN_TIMEOUT_S, check=False)
+        code, err, summary, out = done.returncode, done.stderr, done.summary, done.output
         rec = {**spec, "command": "isph-petsc run " + " ".join([spec["case"], *spec["args"]]),
                "returncode": code, "wall_time_s": round(time.perf_counter() - t, 2)}
         if code != 0:
@@ -237,6 +250,7 @@ def _one(spec, work, figdir):
 
 
 def probe_history(h5):
+    """The probe histories of an output file."""
     import h5py
     with h5py.File(h5, "r") as f:
         return {k: f["probes"][k][...] for k in f["probes"]}
@@ -244,6 +258,7 @@ def probe_history(h5):
 
 # ---------------------------------------------------------------------------------- checks
 def check(quantity, criterion, measured, passed, note=""):
+    """One check of the report (passed: True, False, or None for a reported figure)."""
     return {"quantity": quantity, "criterion": criterion, "measured": measured,
             "passed": bool(passed) if passed is not None else None, "note": note}
 
@@ -365,9 +380,7 @@ def figures(spec, rec, h5, hist, figdir):
             "grilli": ("_gauges.png",)}[kind]
     tmp = tempfile.mkdtemp(dir=figdir)
     try:
-        p = subprocess.run([sys.executable, "-m", "isph_petsc", "plot", h5, "--out", tmp],
-                           cwd=ROOT, capture_output=True, text=True)
-        if p.returncode:
+        if plot(h5, tmp) is None:
             return []
         got = []
         for suffix in keep:
@@ -389,6 +402,7 @@ def run_stamp(rec):
 
 
 def dam_break_figure(spec, rec, hist, figdir):
+    """A dam-break run's front or wall pressure against its record, to FIGDIR/NAME.png."""
     # a Figure on its own Agg canvas, not pyplot: two runs' threads may draw at once
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -432,6 +446,7 @@ def dam_break_figure(spec, rec, hist, figdir):
 
 # ---------------------------------------------------------------------------------- report
 def fmt(v):
+    """A measured value for the report: 3 significant digits, a dash for None."""
     if v is None:
         return "—"
     if isinstance(v, float):
@@ -442,6 +457,7 @@ def fmt(v):
 
 
 def verdict(c):
+    """A check's result cell."""
     return {True: "pass", False: "**FAIL**", None: "—"}[c["passed"]]
 
 
@@ -476,34 +492,9 @@ def render():
             took = (f", {inv['wall_time_s'] / 60:.1f} min with {inv.get('jobs')} at a time"
                     if inv.get("wall_time_s") else "")
             L.append(f"- {inv['what']} at commit {inv['commit'][:10]}{dirty}, {inv['date']}{took}")
-        L += ["", "| run | reference | quantity | criterion | measured | result |",
-              "|---|---|---|---|---|---|"]
-        for r in runs:
-            for c in r["checks"]:
-                q, crit = (str(v).replace("|", "\\|") for v in (c["quantity"], c["criterion"]))
-                L.append(f"| {r['name']} | {r['reference']} | {q} | {crit} "
-                         f"| {fmt(c['measured'])} | {verdict(c)} |")
-        L += ["", "Run health (whole-run counts, README \"Run counters\"; the commit each run "
-              "was made at):", "",
-              "| run | commit | fluid particles | time steps | wall time [s] | Krylov failures | "
-              "LU fallbacks | lost | wall-guard moves | shift velocity limited | inner rows to "
-              "interpolation |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for r in runs:
-            s = r.get("summary")
-            if not s:
-                extra = (f"{r.get('wall_time_s', 0):.0f}" if r.get("wall_time_s") else "")
-                L.append(f"| {r['name']} | {str(r.get('commit', '—'))[:10]} | — | — | {extra} | "
-                         "— | — | — | — | — | — |")
-                continue
-            c, sol = s["corrections"], s["solver"]
-            commit = str(s.get("commit") or "—")[:10] + (" (dirty)" if s.get("dirty") else "")
-            # the summary's "steps" counts the solves, the t = 0 one included
-            L.append(f"| {r['name']} | {commit} | {s['n_fluid']} | {s['steps'] - 1} | "
-                     f"{s['wall_time_s']:.0f} | "
-                     f"{sol['krylov_failures']} | {sol['direct_fallbacks']} | "
-                     f"{fmt(s['time_stepping'].get('lost_particles'))} | "
-                     f"{c.get('wall_guard_moves', 0)} | {c.get('shift_velocity_limited', 0)} | "
-                     f"{c.get('inner_to_interp', 0)} |")
+        L += ["", checks_table(runs),
+              "", "Run health (whole-run counts, README \"Run counters\"; the commit each run "
+              "was made at):", "", health_table(runs)]
         L += ["", "Commands:", ""]
         for r in runs:
             L.append(f"- {r['name']}: `{r['command']}`")
@@ -519,6 +510,38 @@ def render():
     with open(REPORT, "w") as f:
         f.write("\n".join(L))
     return REPORT
+
+
+def checks_table(runs):
+    """The report's table of every check of every run of a level."""
+    rows = []
+    for r in runs:
+        for c in r["checks"]:
+            q, crit = (str(v).replace("|", "\\|") for v in (c["quantity"], c["criterion"]))
+            rows.append([r["name"], r["reference"], q, crit, fmt(c["measured"]), verdict(c)])
+    return md_table(["run", "reference", "quantity", "criterion", "measured", "result"], rows)
+
+
+def health_table(runs):
+    """The report's table of each run's health: size, steps, time, failures, corrections."""
+    rows = []
+    for r in runs:
+        s = r.get("summary")
+        if not s:
+            extra = (f"{r.get('wall_time_s', 0):.0f}" if r.get("wall_time_s") else "")
+            rows.append([r["name"], str(r.get("commit", "—"))[:10], "—", "—", extra] + ["—"] * 6)
+            continue
+        c, sol = s["corrections"], s["solver"]
+        commit = str(s.get("commit") or "—")[:10] + (" (dirty)" if s.get("dirty") else "")
+        # the summary's "steps" counts the solves, the t = 0 one included
+        rows.append([r["name"], commit, s["n_fluid"], s["steps"] - 1, f"{s['wall_time_s']:.0f}",
+                     sol["krylov_failures"], sol["direct_fallbacks"],
+                     fmt(s["time_stepping"].get("lost_particles")),
+                     c.get("wall_guard_moves", 0), c.get("shift_velocity_limited", 0),
+                     c.get("inner_to_interp", 0)])
+    return md_table(["run", "commit", "fluid particles", "time steps", "wall time [s]",
+                     "Krylov failures", "LU fallbacks", "lost", "wall-guard moves",
+                     "shift velocity limited", "inner rows to interpolation"], rows)
 
 
 def save(path, level, runs, invocations):
@@ -538,6 +561,7 @@ def prune_figures(figdir, runs):
 
 
 def main(argv=None):
+    """Runs a level (or --only some of its runs), rechecks or renders, then renders the report."""
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--level", choices=LEVELS)
