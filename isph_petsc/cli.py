@@ -122,40 +122,47 @@ def _take_config(argv):
     return path, rest
 
 
-def cmd_run(argv):
+class _Usage(Exception):
+    """A bad command line: the message for the user (exit 2)."""
+
+
+def _case_and_tokens(argv):
+    """(case module, its parameter declarations, application tokens, PETSc tokens) of a run's
+    arguments, the run file's entries first (the command line's flags come later and override
+    them). Raises _Usage or ConfigError."""
     from .cases import CASE_MODULES, load
     origin = ""
-    try:
-        cfg_path, argv = _take_config(argv)
-        cfg = read_config(cfg_path) if cfg_path is not None else None
-    except ConfigError as e:
-        return _err(str(e))
+    cfg_path, argv = _take_config(argv)
+    cfg = read_config(cfg_path) if cfg_path is not None else None
     if cfg is not None and cfg["case"] is not None:
         if argv and not argv[0].startswith("-") and argv[0] != cfg["case"]:
-            return _err(f"run {argv[0]} contradicts case = {cfg['case']!r} in --config "
-                        f"{cfg_path!r}; give the case in one place")
+            raise _Usage(f"run {argv[0]} contradicts case = {cfg['case']!r} in --config "
+                         f"{cfg_path!r}; give the case in one place")
         if not argv or argv[0].startswith("-"):
             argv = [cfg["case"]] + argv
             origin = f" (case = in --config {cfg_path!r})"
     if not argv or argv[0].startswith("-"):
-        return _err("run needs a case name: one of " + ", ".join(CASE_MODULES) + "\n" + USAGE)
+        raise _Usage("run needs a case name: one of " + ", ".join(CASE_MODULES) + "\n" + USAGE)
     name = argv[0]
     try:
         case = load(name)
     except KeyError:
-        return _err(f"unknown case {name!r}{origin}; the cases are: {', '.join(CASE_MODULES)} "
-                    "(isph-petsc cases lists their parameters)")
+        raise _Usage(f"unknown case {name!r}{origin}; the cases are: {', '.join(CASE_MODULES)} "
+                     "(isph-petsc cases lists their parameters)") from None
     params_def = case_parameters(case)
     app, petsc = split_petsc_args(argv[1:], flags_with_values(params_def) | RUN_FLAGS)
     if cfg is not None:
-        # the file's entries first: the command line's flags come later and override them
-        try:
-            ptoks, rtoks, xtoks = config_tokens(cfg, params_def, name, cfg_path)
-        except ConfigError as e:
-            return _err(str(e))
+        ptoks, rtoks, xtoks = config_tokens(cfg, params_def, name, cfg_path)
         app, petsc = ptoks + rtoks + app, xtoks + petsc
-    run_opts = {"output": os.path.join("results", f"{name}.h5"), "summary": None, "quiet": False,
-                "restart": None, "checkpoint-interval": None, "retry-half-dt": "0"}
+    return case, app, petsc
+
+
+def _run_options(case, app):
+    """(run options, parameter tokens, whether --help was asked) from the application tokens:
+    --output, --summary, --restart, --checkpoint-interval, --retry-half-dt and --quiet."""
+    run_opts = {"output": os.path.join("results", f"{case.NAME}.h5"), "summary": None,
+                "quiet": False, "restart": None, "checkpoint-interval": None,
+                "retry-half-dt": "0"}
     rest = []
     i = 0
     while i < len(app):
@@ -164,46 +171,62 @@ def cmd_run(argv):
         if key in RUN_FLAGS:
             if not eq:
                 if i + 1 >= len(app):
-                    return _err(f"{key} needs a value")
+                    raise _Usage(f"{key} needs a value")
                 val = app[i + 1]
                 i += 1
             run_opts[key[2:]] = val
         elif tok == "--quiet":
             run_opts["quiet"] = True
         elif tok in ("--help", "-h"):
-            print_case(case)
-            print(RUN_OPTIONS_HELP)
-            return 0
+            return run_opts, rest, True
         else:
             rest.append(tok)
         i += 1
+    return run_opts, rest, False
+
+
+def _checked_run_options(run_opts):
+    """The run options converted and checked: (output, summary path, checkpoint interval or
+    None, restart or None, retries). ConfigError names a bad value and the fix."""
+    out = run_opts["output"]
+    if not out.endswith((".h5", ".hdf5")):
+        raise ConfigError(f"--output {out!r}: give a file name ending in .h5")
+    summary = run_opts["summary"] or os.path.splitext(out)[0] + ".summary.json"
+    chk = run_opts["checkpoint-interval"]
+    if chk is not None:
+        try:
+            chk = float(chk)
+        except ValueError:
+            chk = -1.0
+        if not chk >= 0.0:
+            raise ConfigError(f"--checkpoint-interval {run_opts['checkpoint-interval']!r}: "
+                              "give the simulated seconds between checkpoints (>= 0; 0 = none)")
+    retry = run_opts["retry-half-dt"]
+    if not (retry.isdigit() and int(retry) <= 10):
+        raise ConfigError(f"--retry-half-dt {retry!r}: give how many times a failed step may "
+                          "be retried with half the time step (an integer 0-10)")
+    # the restart file is read whole before the run writes its own checkpoints
+    return out, summary, chk, run_opts["restart"], int(retry)
+
+
+def cmd_run(argv):
+    """`isph-petsc run CASE ...`: resolves the configuration, checks the files the run will
+    write, runs it and prints the summary; returns the exit code (0, 2 bad input, 3 a failed
+    run)."""
     try:
+        case, app, petsc = _case_and_tokens(argv)
+        run_opts, rest, want_help = _run_options(case, app)
+        if want_help:
+            print_case(case)
+            print(RUN_OPTIONS_HELP)
+            return 0
         config = resolve(case, rest)
-        out = run_opts["output"]
-        if not out.endswith((".h5", ".hdf5")):
-            raise ConfigError(f"--output {out!r}: give a file name ending in .h5")
-        summary = run_opts["summary"] or os.path.splitext(out)[0] + ".summary.json"
-        chk = run_opts["checkpoint-interval"]
-        if chk is not None:
-            try:
-                chk = float(chk)
-            except ValueError:
-                chk = -1.0
-            if not chk >= 0.0:
-                raise ConfigError(f"--checkpoint-interval {run_opts['checkpoint-interval']!r}: "
-                                  "give the simulated seconds between checkpoints (>= 0; 0 = "
-                                  "none)")
-        restart = run_opts["restart"]    # read whole before the run writes its own checkpoints
-        retry = run_opts["retry-half-dt"]
-        if not (retry.isdigit() and int(retry) <= 10):
-            raise ConfigError(f"--retry-half-dt {retry!r}: give how many times a failed step may "
-                              "be retried with half the time step (an integer 0-10)")
-        retry = int(retry)
-    except ConfigError as e:
+        out, summary, chk, restart, retry = _checked_run_options(run_opts)
+    except (_Usage, ConfigError) as e:
         return _err(str(e))
     from .petsc_setup import init_petsc
     PETSc = init_petsc(petsc)
-    from .paths import WriteError, check_writable
+    from .paths import check_writable
     # every file the run writes must be writable before it starts (rank 0 writes them all)
     problem = None
     if PETSc.COMM_WORLD.getRank() == 0:
@@ -213,23 +236,34 @@ def cmd_run(argv):
         problem = PETSc.COMM_WORLD.tompi4py().bcast(problem)
     if problem:
         return _err(problem)
+    code, result = _execute(PETSc, case, config, out, summary, run_opts["quiet"], restart, chk,
+                            retry, petsc)
+    if code == 0 and not run_opts["quiet"] and PETSc.COMM_WORLD.getRank() == 0:
+        print_summary(result, out, summary)
+    return code
+
+
+def _execute(PETSc, case, config, out, summary, quiet, restart, chk, retry, petsc):
+    """Runs and turns every way a run can fail into its exit code and one message: (code,
+    summary dict or None)."""
+    from .paths import WriteError
     from .pressure import PressureSolveError
     from .runner import run
     from .time_control import SimulationError
     try:
-        s = run(case, config, out, summary, quiet=run_opts["quiet"], restart=restart,
-                checkpoint_interval=chk, retry_half_dt=retry)
+        return 0, run(case, config, out, summary, quiet=quiet, restart=restart,
+                      checkpoint_interval=chk, retry_half_dt=retry)
     except ConfigError as e:
-        return _err(str(e))
+        return _err(str(e)), None
     except (PressureSolveError, SimulationError) as e:     # decided on all ranks together
-        return _err(f"{e} Partial output kept as {out}.partial.", 3)
+        return _err(f"{e} Partial output kept as {out}.partial.", 3), None
     except WriteError as e:                                 # raised on all ranks together
-        return _err(str(e), 3)
+        return _err(str(e), 3), None
     except PETSc.Error as e:
         lines = [ln.split("] ", 1)[-1].strip() for ln in str(e).splitlines() if ln.strip()]
         why = next((ln for ln in reversed(lines) if "Unable" in ln or "Unknown" in ln), lines[-1])
         return _err(f"PETSc rejected the options: {why} (PETSc error {e.ierr}); check the PETSc "
-                    f"options given: {' '.join(petsc) or '(none)'}", 2)
+                    f"options given: {' '.join(petsc) or '(none)'}", 2), None
     except Exception:
         if PETSc.COMM_WORLD.getSize() == 1:
             raise
@@ -240,12 +274,10 @@ def cmd_run(argv):
         print(f"isph-petsc: error: rank {PETSc.COMM_WORLD.getRank()} failed (traceback above); "
               "aborting all ranks", file=sys.stderr, flush=True)
         PETSc.COMM_WORLD.tompi4py().Abort(4)
-    if not run_opts["quiet"] and PETSc.COMM_WORLD.getRank() == 0:
-        print_summary(s, out, summary)
-    return 0
 
 
 def print_summary(s, out, summary_path):
+    """The summary's main figures on stdout (solver, corrections, stage times, metrics)."""
     sol = s["solver"]
     print(f"summary: {s['case']}  fluid {s['n_fluid']}  wall {s['n_wall']}  ranks {s['ranks']}  "
           f"steps {s['steps']}  wall time {s['wall_time_s']:.3f} s")
@@ -266,6 +298,7 @@ def print_summary(s, out, summary_path):
 
 
 def cmd_plot(argv):
+    """`isph-petsc plot FILE.h5 [--out DIR]`: the run's figures; returns the exit code."""
     from .plot import plot_file
     if not argv:
         return _err("plot needs an HDF5 file: isph-petsc plot FILE.h5 [--out DIR]")
@@ -329,6 +362,7 @@ def _failed_plot(e, out_dir, path, start):
 
 
 def main(argv=None):
+    """The isph-petsc command: run, cases, plot, --version; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(USAGE)
