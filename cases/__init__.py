@@ -1,4 +1,5 @@
-"""The cases: one small module each, with NAME, DESCRIPTION, PARAMS and build(params) -> Scene.
+"""The cases: one small module each, with NAME, DESCRIPTION, PARAMS, DEFAULTS and
+build(params, numerics) -> Scene.
 
 Installed as the subpackage ``isph_petsc.cases`` (see pyproject.toml). Cases never loop over
 time and never import mpi4py or PETSc: the runner owns both.
@@ -16,4 +17,5 @@ def load(name):
 
 
 def all_cases():
-    return [load(n) for n in CASE_MODULES]
+    """Every case module, in CASE_MODULES order."""
+    return [load(name) for name in CASE_MODULES]

@@ -64,16 +64,16 @@ BUILTIN_PROBES = ("p1", "front", "column_height", "volume")
 
 
 def _parse_probe(text, w, top):
-    m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)=([^,]+),([^,]+)", text.strip())
-    if not m:
+    match = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)=([^,]+),([^,]+)", text.strip())
+    if not match:
         raise ConfigError(f"--probe {text!r}: expected NAME=X,Y with X, Y in metres, e.g. "
                           "--probe p2=3.2196,0.3")
-    name = m.group(1)
+    name = match.group(1)
     if name in BUILTIN_PROBES or name == "time":
         raise ConfigError(f"--probe {text!r}: the name {name!r} is taken by a built-in probe "
                           f"({', '.join(BUILTIN_PROBES)}); choose another")
     try:
-        x, y = float(m.group(2)), float(m.group(3))
+        x, y = float(match.group(2)), float(match.group(3))
     except ValueError:
         raise ConfigError(f"--probe {text!r}: X and Y must be numbers in metres") from None
     if not (0.0 <= x <= w and 0.0 <= y <= top):
@@ -82,69 +82,71 @@ def _parse_probe(text, w, top):
     return name, x, y
 
 
-def build(prm, numerics):
+def build(params, numerics):
     """The column of preset --preset in its tank: the fluid block on the dx lattice, the tank
     walls with three dummy layers, probes p1 (right wall), front, column_height, volume and
     each --probe, and the metrics (validation.dam_break.metrics). Reads preset, l, h, w,
     tank_height [m] (each defaulting to the preset's), dx [m] (default min(l, h) / 40),
     dt_star, probe, rho0 [kg/m^3], g [m/s^2], t_end [s] and the run settings (scene_settings);
     numerics: the run's pressure_system.Numerics. Returns the Scene."""
-    pre = PRESETS[prm["preset"]]
-    l_req = prm["l"] if prm["l"] is not None else pre["l"]
-    h_req = prm["h"] if prm["h"] is not None else pre["h"]
-    w = prm["w"] if prm["w"] is not None else pre["w"]
-    top = (prm["tank_height"] if prm["tank_height"] is not None
-           else pre["tank_height"] / pre["h"] * h_req)
-    dx = prm["dx"] if prm["dx"] is not None else min(l_req, h_req) / 40.0
-    rho0, g = prm["rho0"], prm["g"]
+    preset = PRESETS[params["preset"]]
+    l_requested = params["l"] if params["l"] is not None else preset["l"]
+    h_requested = params["h"] if params["h"] is not None else preset["h"]
+    w = params["w"] if params["w"] is not None else preset["w"]
+    top = (params["tank_height"] if params["tank_height"] is not None
+           else preset["tank_height"] / preset["h"] * h_requested)
+    dx = params["dx"] if params["dx"] is not None else min(l_requested, h_requested) / 40.0
+    rho0, g = params["rho0"], params["g"]
     # the column is the nearest whole number of spacings each way (particles on the dx lattice,
     # volume dx^2); l and h are the sizes really filled (the requested ones when whole). The
     # checks, the probe height and the physics scales (front / l, p / (rho g h), sqrt(h/g))
     # all use these: they describe the fluid that is there
-    fill_l = lattice_fill(l_req, dx, "--l", "the column is {} m wide")
-    fill_h = lattice_fill(h_req, dx, "--h", "the column is {} m high")
+    fill_l = lattice_fill(l_requested, dx, "--l", "the column is {} m wide")
+    fill_h = lattice_fill(h_requested, dx, "--h", "the column is {} m high")
     nx, ny = fill_l.count, fill_h.count
     l, h = fill_l.length, fill_h.length
 
-    def filled(opt, req, fill):            # "--l 1 m" or "--l 1 m, filled 0.99 m"
-        return f"{opt} {req:g} m" + (f", filled {fill.length:g} m" if fill.warning else "")
+    def filled(option, requested, fill):     # "--l 1 m" or "--l 1 m, filled 0.99 m"
+        return f"{option} {requested:g} m" + (f", filled {fill.length:g} m" if fill.warning
+                                              else "")
 
     if w < l + 2 * dx:
         raise ConfigError(f"--w {w:g} m: the tank must be longer than the column "
-                          f"({filled('--l', l_req, fill_l)}) by at least two spacings "
+                          f"({filled('--l', l_requested, fill_l)}) by at least two spacings "
                           f"({2 * dx:g} m)")
     if top < h:
         raise ConfigError(f"--tank-height {top:g} m is below the column height "
-                          f"{filled('--h', h_req, fill_h)}; raise --tank-height or lower --h")
+                          f"{filled('--h', h_requested, fill_h)}; raise --tank-height or lower --h")
     if min(nx, ny) < 4:
         raise ConfigError(f"--dx {dx:g} m leaves fewer than 4 particles across the column "
-                          f"({min(nx, ny)} across {min(l_req, h_req):g} m); use --dx <= "
-                          f"{min(l_req, h_req) / 4:g}")
+                          f"({min(nx, ny)} across {min(l_requested, h_requested):g} m); use "
+                          f"--dx <= {min(l_requested, h_requested) / 4:g}")
     if max(nx, ny) > 2000:
         raise ConfigError(f"--dx {dx:g} m gives more than 2000 particles along the column "
-                          f"({max(nx, ny)} along {max(l_req, h_req):g} m); use a larger --dx")
+                          f"({max(nx, ny)} along {max(l_requested, h_requested):g} m); use a "
+                          "larger --dx")
     fluid, _ = fluid_block(dx, dx, nx, ny, dx, rho0)
     tank = rectangular_tank(w, top, dx, n_dummy=3, rho0=rho0, exact=False)
-    ps = assemble_scene_particles([fluid, tank])
-    tscale = math.sqrt(h / g)
+    particles = assemble_scene_particles([fluid, tank])
+    time_scale = math.sqrt(h / g)
     probes = {"p1": WallPressure(w, PROBE_HEIGHT * h), "front": SurgeFront(0.0),
               "column_height": ColumnHeight(0.0, 0.0), "volume": FluidVolume()}
-    for spec in prm["probe"]:
+    for spec in params["probe"]:
         name, x, y = _parse_probe(spec, w, top)
         if name in probes:
             raise ConfigError(f"--probe {spec!r}: the name {name!r} is given twice")
         probes[name] = WallPressure(x, y)
-    t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
-    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None else DT_STAR) * tscale
-    info = {"preset": prm["preset"], "l": l, "h": h, "l_requested": l_req, "h_requested": h_req,
-            "w": w, "tank_height": top,
-            "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": tscale, "nx": nx, "ny": ny,
+    t_end = params["t_end"] if params["t_end"] is not None else preset["t_star_end"] * time_scale
+    fixed_dt = (params["dt_star"] if params["dt_star"] is not None else DT_STAR) * time_scale
+    info = {"preset": params["preset"], "l": l, "h": h, "l_requested": l_requested,
+            "h_requested": h_requested, "w": w, "tank_height": top,
+            "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": time_scale, "nx": nx, "ny": ny,
             "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": validation.FRONT_SHIFT,
             "impact_level": validation.IMPACT_LEVEL}
-    metrics = functools.partial(validation.metrics, preset=prm["preset"], l=l, h=h, rho0=rho0,
+    metrics = functools.partial(validation.metrics, preset=params["preset"], l=l, h=h, rho0=rho0,
                                 g=g)
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
-                 t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, **scene_settings(prm),
+    return Scene(particles=particles, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, fixed_dt=fixed_dt, time_scale=time_scale, **scene_settings(params),
                  snapshot_every=t_end / 40.0 if t_end > 0 else None,
                  domain=(-4 * dx, w + 4 * dx, -4 * dx, 10.0 * top + 1.0),
                  probes=probes, metrics=metrics, info=info,

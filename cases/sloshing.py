@@ -89,90 +89,120 @@ P1_FALTINSEN = 0.1           # faltinsen: p1 on the left wall, m above the bed
 GAUGE_X = 0.05               # faltinsen: the record's gauge, m from the left wall
 
 
-def build(prm, numerics):
+def build(params, numerics):
     """The swaying tank of preset --preset: fluid block, tank walls (closed for seed) with three
     dummy layers, the sway law, probes p1 (and the gauge eta for faltinsen) and the fluid
     volume, and the metrics (validation.sloshing.metrics). Reads preset, ny or dx, length,
     height, depth [m], a0 [m], period [s] (each defaulting to the preset's), frame, dt_star,
     rho0 [kg/m^3], g [m/s^2], t_end [s] and the run settings (scene_settings); numerics: the
     run's pressure_system.Numerics. Returns the Scene."""
-    pre = PRESETS[prm["preset"]]
-    v = {k: prm[k] if prm[k] is not None else pre[k] for k in PRESET_KEYS}
-    L, H, d_req = v["length"], v["height"], v["depth"]
+    preset = PRESETS[params["preset"]]
+    values = {k: params[k] if params[k] is not None else preset[k] for k in PRESET_KEYS}
+    L, H, d_requested = values["length"], values["height"], values["depth"]
+    ny, d, dx, fill = _fill_resolution(params, values["ny"], d_requested)
+    if d >= H:
+        raise ConfigError(f"--depth {d_requested:g} m must be below the tank --height {H:g} m"
+                          + (f" (filled {d:g} m with dx = {dx:g} m)" if d != d_requested
+                             else ""))
+    nx, x0 = _fluid_columns(L, dx)
+    rho0, g = params["rho0"], params["g"]
+    fluid, _ = fluid_block(x0, dx, nx, ny, dx, rho0)
+    tank = rectangular_tank(L, H, dx, n_dummy=3, rho0=rho0, exact=False, closed=preset["closed"])
+    particles = assemble_scene_particles([fluid, tank])
+    law = Sway(values["a0"], values["period"], preset["direction"])
+    faltinsen = params["preset"] == "faltinsen"
+    y1 = P1_FALTINSEN if faltinsen else PROBE_HEIGHT * L
+    y_still = d + 0.5 * dx                   # the top of the still lattice's cells
+    time_scale = math.sqrt(d / g)
+    t_end = params["t_end"] if params["t_end"] is not None else preset["t_end"]
+    info = {"preset": params["preset"], "length": L, "height": H, "depth": d,
+            "depth_requested": d_requested, "a0": values["a0"],
+            "period": values["period"], "direction": list(preset["direction"]),
+            "closed": preset["closed"], "frame": params["frame"], "ny": ny, "nx": nx,
+            "fluid_x0": x0, "probe_p1": [0.0, y1]}
+    if faltinsen:
+        info.update({"probe_eta": [GAUGE_X, y_still], "still_level": y_still})
+    walls, body_force, probes, domain = _frame_setup(params["frame"], particles, law,
+                                                     values["a0"], L, H, dx, y1,
+                                                     y_still if faltinsen else None)
+    metrics = functools.partial(
+        validation.metrics, preset=params["preset"], length=L, depth=d, a0=values["a0"],
+        period=values["period"], direction_x=preset["direction"][0],
+        gauge_x=GAUGE_X if faltinsen else None, rho0=rho0, g=g)
+    fixed_dt = (params["dt_star"] if params["dt_star"] is not None
+                else DT_STAR * min(1.0, preset["ny"] / ny)) * time_scale
+    return Scene(particles=particles, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, time_scale=time_scale, fixed_dt=fixed_dt,
+                 **scene_settings(params),
+                 snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info,
+                 wall_groups=walls, body_force=body_force, domain=domain, probes=probes,
+                 metrics=metrics, warnings=[fill.warning] if fill is not None and fill.warning
+                 else [])
+
+
+def _fill_resolution(params, ny, d_requested):
+    """(ny, depth filled d [m], dx [m], the lattice_fill or None) of the fill: ny rows over
+    the requested depth d_requested [m] (dx = d / ny), or with --dx (and no --ny) the nearest
+    whole number of rows of that spacing. Raises ConfigError for fewer than 4 rows or a --dx
+    that contradicts --ny."""
     fill = None
-    if prm["ny"] is None and prm["dx"] is not None:
+    if params["ny"] is None and params["dx"] is not None:
         # --dx: the depth holds the nearest whole number of rows; d is the depth really filled,
         # and the still level, the time scale and p / (rho g d) use it (the fluid that is
         # there). A whole depth keeps dx = d / ny, as with --ny (runs unchanged bit for bit)
-        fill = lattice_fill(d_req, prm["dx"], "--depth", "the fill is {} m deep",
+        fill = lattice_fill(d_requested, params["dx"], "--depth", "the fill is {} m deep",
                             unit="rows of particles")
         ny, d = fill.count, fill.length
-        dx = prm["dx"] if fill.warning else d / ny
+        dx = params["dx"] if fill.warning else d / ny
         if ny < 4:
-            raise ConfigError(f"--dx {prm['dx']:g} m leaves fewer than 4 particles over the fill "
-                              f"depth ({ny} over --depth {d_req:g} m); use --dx <= "
-                              f"{d_req / 4:g} or give --ny")
+            raise ConfigError(f"--dx {params['dx']:g} m leaves fewer than 4 particles over the "
+                              f"fill depth ({ny} over --depth {d_requested:g} m); use --dx <= "
+                              f"{d_requested / 4:g} or give --ny")
     else:
-        ny, d = v["ny"], d_req
+        d = d_requested
         dx = d / ny
-        if prm["dx"] is not None and abs(prm["dx"] - dx) > 1e-9 * dx:
-            raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {ny} (depth {d:g} m gives "
-                              f"dx = {dx:g} m); give one of them")
-    if d >= H:
-        raise ConfigError(f"--depth {d_req:g} m must be below the tank --height {H:g} m"
-                          + (f" (filled {d:g} m with dx = {dx:g} m)" if d != d_req else ""))
-    # fluid columns centred between the walls: at x = dx, 2 dx, ... when l is a whole number
-    # of spacings, else the nearest whole number with the gaps shared equally
+        if params["dx"] is not None and abs(params["dx"] - dx) > 1e-9 * dx:
+            raise ConfigError(f"--dx {params['dx']:g} contradicts --ny {ny} (depth {d:g} m "
+                              f"gives dx = {dx:g} m); give one of them")
+    return ny, d, dx, fill
+
+
+def _fluid_columns(L, dx):
+    """(number of fluid columns nx, x of the first column [m]) of a tank L [m] long: the
+    columns centred between the walls, at x = dx, 2 dx, ... when L is a whole number of
+    spacings dx [m], else the nearest whole number with the gaps shared equally."""
     nx = int(round(L / dx)) - 1
     if nx < 2:
         raise ConfigError(f"--length {L:g} m holds fewer than 3 spacings dx = {dx:g} m")
     whole = abs(L / dx - (nx + 1)) <= 1e-6 * (nx + 1)
     x0 = dx if whole else 0.5 * (L - (nx - 1) * dx)
-    rho0, g = prm["rho0"], prm["g"]
-    fluid, _ = fluid_block(x0, dx, nx, ny, dx, rho0)
-    tank = rectangular_tank(L, H, dx, n_dummy=3, rho0=rho0, exact=False, closed=pre["closed"])
-    ps = assemble_scene_particles([fluid, tank])
-    law = Sway(v["a0"], v["period"], pre["direction"])
-    faltinsen = prm["preset"] == "faltinsen"
-    y1 = P1_FALTINSEN if faltinsen else PROBE_HEIGHT * L
-    y_still = d + 0.5 * dx                   # the top of the still lattice's cells
-    tscale = math.sqrt(d / g)
-    t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_end"]
-    info = {"preset": prm["preset"], "length": L, "height": H, "depth": d,
-            "depth_requested": d_req, "a0": v["a0"],
-            "period": v["period"], "direction": list(pre["direction"]), "closed": pre["closed"],
-            "frame": prm["frame"], "ny": ny, "nx": nx, "fluid_x0": x0, "probe_p1": [0.0, y1]}
-    if faltinsen:
-        info.update({"probe_eta": [GAUGE_X, y_still], "still_level": y_still})
-    if prm["frame"] == "inertial":
-        walls = (WallGroup(ps.kind != FLUID, law, "tank"),)     # the whole tank, rigidly
+    return nx, x0
+
+
+def _frame_setup(frame, particles, law, a0, L, H, dx, y1, y_gauge):
+    """(wall groups, body force, probes, domain) of the --frame: inertial, the whole tank a
+    wall group moving with the sway ``law`` and the probes moving with it, the domain the box
+    the swaying tank sweeps; tank, fixed walls, the body force -A(t) and fixed probes. p1 on
+    the left wall y1 [m] above the bed, the gauge eta GAUGE_X from the left wall on still water
+    at y_gauge [m] (None: no gauge), the fluid volume; a0 [m], L, H, dx [m]."""
+    if frame == "inertial":
+        walls = (WallGroup(particles.kind != FLUID, law, "tank"),)   # the whole tank, rigidly
         body_force = None
         probes = {"p1": MovingWallPressure(0.0, y1, law)}
-        if faltinsen:
-            probes["eta"] = WaveGauge(GAUGE_X, y_still, law)
+        if y_gauge is not None:
+            probes["eta"] = WaveGauge(GAUGE_X, y_gauge, law)
         # the box the swaying tank sweeps: a particle leaving it went through a wall (removed)
-        swept = 2.0 * abs(v["a0"]) * law.e[0]
+        swept = 2.0 * abs(a0) * law.e[0]
         domain = (min(0.0, swept) - 4 * dx, L + max(0.0, swept) + 4 * dx, -4 * dx, 10 * H)
     else:
         walls = ()
         body_force = functools.partial(_frame_force, law)
         probes = {"p1": WallPressure(0.0, y1)}
-        if faltinsen:
-            probes["eta"] = WaveGauge(GAUGE_X, y_still)
+        if y_gauge is not None:
+            probes["eta"] = WaveGauge(GAUGE_X, y_gauge)
         domain = (-4 * dx, L + 4 * dx, -4 * dx, 10 * H)
     probes["volume"] = FluidVolume()
-    metrics = functools.partial(
-        validation.metrics, preset=prm["preset"], length=L, depth=d, a0=v["a0"],
-        period=v["period"], direction_x=pre["direction"][0],
-        gauge_x=GAUGE_X if faltinsen else None, rho0=rho0, g=g)
-    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None
-                else DT_STAR * min(1.0, pre["ny"] / ny)) * tscale
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
-                 t_end=t_end, time_scale=tscale, fixed_dt=fixed_dt, **scene_settings(prm),
-                 snapshot_every=t_end / 70.0 if t_end > 0 else None, info=info,
-                 wall_groups=walls, body_force=body_force, domain=domain, probes=probes,
-                 metrics=metrics, warnings=[fill.warning] if fill is not None and fill.warning
-                 else [])
+    return walls, body_force, probes, domain
 
 
 def _frame_force(law, t):

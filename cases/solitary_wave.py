@@ -4,9 +4,9 @@
 A piston at the left end (x = 0 at rest) follows Goring's first-order law (motion.GoringPiston)
 for a solitary wave of amplitude a in still water of depth d; the bed is flat up to the toe of a
 plane slope that rises at the right end of the tank. Walls at any angle come from
-geometry.polygon_walls (normals and dummy layers per face, bisector normals at the concave toe
-and at the top corner). The piston's wall row and dummies move rigidly with the law and carry
-its velocity into the Neumann condition.
+polyline_walls.polygon_walls (normals and dummy layers per face, bisector normals at the
+concave toe and at the top corner). The piston's wall row and dummies move rigidly with the
+law and carry its velocity into the Neumann condition.
 
 Presets (explicit --a --d --length --slope ... override a preset's values):
   seed    the seed's tank: slope height h = 1 m, a/h = 0.15, d/h = 0.25, length 10 h, slope
@@ -27,10 +27,10 @@ import numpy as np
 
 from isph_petsc.boundaries import SweepingCorner, WallGroup
 from isph_petsc.config import ConfigError, Param, n_theta_for_centre
-from isph_petsc.geometry import (assemble_scene_particles, polygon_walls, polyline_signed_distance,
-                                 segment_normals)
+from isph_petsc.geometry import assemble_scene_particles
 from isph_petsc.motion import GoringPiston
 from isph_petsc.particles import FLUID, WALL, ParticleSet
+from isph_petsc.polyline_walls import polygon_walls, polyline_signed_distance, segment_normals
 from isph_petsc.probes import FluidVolume, WallPressure, WaveGauge
 from isph_petsc.scene import Scene, scene_settings
 from isph_petsc.validation import solitary_wave as validation
@@ -81,104 +81,149 @@ PARAMS = (
 )
 
 
-def _pick(prm, pre, name):
-    return prm[name] if prm.get(name) is not None else pre[name]
+def _pick(params, preset, name):
+    """The parameter ``name`` as given, else the preset's value."""
+    return params[name] if params.get(name) is not None else preset[name]
 
 
-def build(prm, numerics):
+def build(params, numerics):
     """The wave tank of preset --preset: fluid lattice below the still level, the fixed bed,
-    slope and end wall (geometry.polygon_walls), the Goring piston's moving wall row with its
-    sweep over the bed, probes p1 on the slope, the gauges and the fluid volume, and the
+    slope and end wall (polyline_walls.polygon_walls), the Goring piston's moving wall row with
+    its sweep over the bed, probes p1 on the slope, the gauges and the fluid volume, and the
     metrics (validation.solitary_wave.metrics). Reads preset, ny, a, d, length [m],
     slope_deg [degrees] (each defaulting to the preset's), dx, dt_star, rho0 [kg/m^3],
     g [m/s^2], t_end [s] and the run settings (scene_settings); numerics: the run's
     pressure_system.Numerics. Returns the Scene."""
-    pre = PRESETS[prm["preset"]]
-    a, d = _pick(prm, pre, "a"), _pick(prm, pre, "d")
-    alpha = math.radians(_pick(prm, pre, "slope_deg"))
-    g, rho0 = prm["g"], prm["rho0"]
+    preset = PRESETS[params["preset"]]
+    a, d = _pick(params, preset, "a"), _pick(params, preset, "d")
+    alpha = math.radians(_pick(params, preset, "slope_deg"))
+    g, rho0 = params["g"], params["rho0"]
     if a >= 0.78 * d:
         raise ConfigError(f"--a {a:g} m: a solitary wave of amplitude a/d = {a / d:.2f} breaks "
                           f"before it forms (a/d must be below 0.78); lower --a or raise --d")
-    # slope height: the seed's h; for grilli 0.8 d (the beach ends in a vertical wall at depth 0.2 d)
-    h_slope = pre["h"] * (d / pre["d"]) if prm["d"] is not None else pre["h"]
-    run = h_slope / math.tan(alpha)
-    if pre["toe"] is not None:
-        toe = pre["toe"] * d / pre["d"]
-        length = toe + run if prm["length"] is None else prm["length"]
-        toe = length - run
-    else:
-        length = _pick(prm, pre, "length")
-        toe = length - run
+    h_slope, length, toe = _beach(params, preset, d, alpha)
     law = GoringPiston(a, d, g)
     if toe < law.stroke + 4 * d:
         raise ConfigError(f"--length {length:g} m: the flat part before the slope ({toe:.3g} m) "
                           f"must exceed the piston stroke {law.stroke:.3g} m plus 4 d; make the "
                           "tank longer or the slope steeper")
-    ny = prm["ny"] if prm["ny"] is not None else pre["ny"]
+    ny = params["ny"] if params["ny"] is not None else preset["ny"]
     dx = d / ny
-    if prm["dx"] is not None and abs(prm["dx"] - dx) > 1e-9 * dx:
-        raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {ny} (depth {d:g} m gives dx = "
-                          f"{dx:g} m); give one of them")
+    if params["dx"] is not None and abs(params["dx"] - dx) > 1e-9 * dx:
+        raise ConfigError(f"--dx {params['dx']:g} contradicts --ny {ny} (depth {d:g} m gives "
+                          f"dx = {dx:g} m); give one of them")
     top = max(h_slope + max(0.25 * h_slope, 2 * a), d + 4 * a)   # wall above the slope's top
+    verts, fixed, piston, foot = _walls(toe, length, h_slope, top, d, dx, rho0)
+    fluid = _fluid_lattice(length, ny, dx, verts, rho0)
+    n = len(fluid)
+    particles = assemble_scene_particles([fluid, piston, fixed])
+    moving = np.zeros(len(particles), bool)
+    moving[n:n + len(piston)] = True
+    swept = np.zeros(len(particles), bool)
+    swept[n + len(piston):] = fixed.x[:, 0] < law.stroke + 4 * dx
+    y_still = d + 0.5 * dx
+    probes, gauges, h1 = _probes(preset, toe, h_slope, alpha, d, y_still)
+    time_scale, t_end, fixed_dt = _time_step(params, preset, h_slope, d, g, ny)
+    info = {"preset": params["preset"], "a": a, "d": d, "length": length, "toe": toe,
+            "slope_deg": math.degrees(alpha), "slope_height": h_slope, "tank_top": top,
+            "ny": ny, "probe_p1": [toe + h1 / math.tan(alpha), h1], "gauges": gauges,
+            "still_level": y_still, "piston_stroke": law.stroke, "piston_k": law.k,
+            "celerity": law.c, "depth": d, "n_fluid_lattice": n}
+    metrics = functools.partial(validation.metrics, preset=params["preset"], a=a, d=d, law=law,
+                                gauges=gauges, toe=toe, g=g, rho0=rho0)
+    return Scene(particles=particles, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=t_end, fixed_dt=fixed_dt, time_scale=time_scale,
+                 **scene_settings(params),
+                 snapshot_every=t_end / 50.0 if t_end > 0 else None,
+                 domain=(-4 * dx, length + 4 * dx, -4 * dx, 3.0 * top), probes=probes,
+                 info=info, wall_groups=(WallGroup(moving, law, "piston"),),
+                 sweep=SweepingCorner(n + foot, swept), metrics=metrics)
+
+
+def _beach(params, preset, d, alpha):
+    """(slope height [m], tank length [m], x of the slope's toe [m]) for still water d [m]
+    deep and a slope of alpha [rad]: the seed's slope height h, for grilli 0.8 d (the beach
+    ends in a vertical wall at depth 0.2 d); grilli's toe at the preset's distance scaled
+    with d unless --length is given."""
+    h_slope = preset["h"] * (d / preset["d"]) if params["d"] is not None else preset["h"]
+    run = h_slope / math.tan(alpha)
+    if preset["toe"] is not None:
+        toe = preset["toe"] * d / preset["d"]
+        length = toe + run if params["length"] is None else params["length"]
+        toe = length - run
+    else:
+        length = _pick(params, preset, "length")
+        toe = length - run
+    return h_slope, length, toe
+
+
+def _walls(toe, length, h_slope, top, d, dx, rho0):
+    """(polyline vertices of the fixed walls, the fixed walls, the piston, the index of the
+    piston's foot in it): the bed from behind the piston, the slope from the toe [m] to the
+    tank's end at length [m] and h_slope [m], the wall above the slope's top up to top [m];
+    the piston a vertical row 2.5 d [m] high down to the bed, three dummy layers each (dx [m],
+    rho0 [kg/m^3])."""
     piston_top = 2.5 * d
     # fixed walls: bed from behind the piston, slope, wall above the slope's top
     verts = np.array([[-3 * dx, 0.0], [toe, 0.0], [length, h_slope], [length, top]])
     fixed = polygon_walls(verts, dx, n_dummy=3, rho0=rho0, fluid_side="left",
                           fluid_point=(0.5 * toe, 0.5 * d))
     # the piston: a vertical row down to the bed, its foot (x_p, 0) a corner with the piston
-    # and bed face normals; the bed particles it passes become the foot's dummies (boundaries.SweepingCorner)
+    # and bed face normals; the bed particles it passes become the foot's dummies
+    # (boundaries.SweepingCorner)
     piston = polygon_walls(np.array([[0.0, piston_top], [0.0, 0.0]]), dx, n_dummy=3, rho0=rho0,
                            fluid_side="left", fluid_point=(0.5 * toe, 0.5 * d))
     foot = int(np.flatnonzero((piston.kind == WALL) & (np.abs(piston.x[:, 1]) < 1e-12))[0])
     piston.face_normals[foot] = [[-1.0, 0.0], [0.0, -1.0]]
     piston.normal[foot] = [-math.sqrt(0.5), -math.sqrt(0.5)]
     piston = piston.take(np.flatnonzero(piston.parent != foot))   # the bed's particles replace them
-    # fluid: the lattice below the still level, inside the walls
+    return verts, fixed, piston, foot
+
+
+def _fluid_lattice(length, ny, dx, verts, rho0):
+    """The fluid: the lattice (i dx, j dx), j = 1..ny, below the still level over the tank's
+    length [m], without the points closer than FLUID_WALL_GAP dx to the fixed walls (their
+    polyline ``verts``); rho0 [kg/m^3]."""
     nx = int(math.ceil(length / dx))
     i, j = np.meshgrid(np.arange(1, nx + 1), np.arange(1, ny + 1), indexing="xy")
-    pts = np.column_stack([i.ravel() * dx, j.ravel() * dx])
-    sd = polyline_signed_distance(pts, verts, segment_normals(verts))
-    pts = pts[sd < -FLUID_WALL_GAP * dx]
-    n = pts.shape[0]
-    fluid = ParticleSet(x=pts, kind=np.full(n, FLUID, np.int8), vol=np.full(n, dx * dx),
-                        gid=np.zeros(n, np.int64), rho=np.full(n, rho0))
-    ps = assemble_scene_particles([fluid, piston, fixed])
-    moving = np.zeros(len(ps), bool)
-    moving[n:n + len(piston)] = True
-    swept = np.zeros(len(ps), bool)
-    swept[n + len(piston):] = fixed.x[:, 0] < law.stroke + 4 * dx
-    y_still = d + 0.5 * dx
+    points = np.column_stack([i.ravel() * dx, j.ravel() * dx])
+    signed_distance = polyline_signed_distance(points, verts, segment_normals(verts))
+    points = points[signed_distance < -FLUID_WALL_GAP * dx]
+    n = points.shape[0]
+    return ParticleSet(x=points, kind=np.full(n, FLUID, np.int8), vol=np.full(n, dx * dx),
+                       gid=np.zeros(n, np.int64), rho=np.full(n, rho0))
+
+
+def _probes(preset, toe, h_slope, alpha, d, y_still):
+    """(probes, gauges {name: x [m]}, height of p1 above the bed [m]): p1 on the slope at
+    0.05 of its height h_slope [m] (toe [m], slope alpha [rad]), the preset's gauges on still
+    water at y_still [m] (grilli's from the paper, relative to the toe, in h0 = d [m]; the
+    seed's scaled with d) and the fluid volume."""
     probes = {}
     h1 = 0.05 * h_slope
     probes["p1"] = WallPressure(toe + h1 / math.tan(alpha), h1)
-    gauges = pre["gauges"]
+    gauges = preset["gauges"]
     if gauges is None:      # grilli: positions from the paper, relative to the toe, in h0 = d
         gauges = {"g0": toe - 5.0 * d}
-        gauges.update({k: toe + v * d for k, v in GRILLI_GAUGES.items()})
+        gauges.update({name: toe + x * d for name, x in GRILLI_GAUGES.items()})
     else:
-        gauges = {k: v * d / pre["d"] for k, v in gauges.items()}
-    for k, xg in gauges.items():
-        probes[k] = WaveGauge(xg, y_still)
+        gauges = {name: x * d / preset["d"] for name, x in gauges.items()}
+    for name, x_gauge in gauges.items():
+        probes[name] = WaveGauge(x_gauge, y_still)
     probes["volume"] = FluidVolume()
+    return probes, gauges, h1
+
+
+def _time_step(params, preset, h_slope, d, g, ny):
+    """(time scale [s], t_end [s], fixed dt [s]): the seed's t sqrt(g/h) with its slope height
+    h = h_slope [m], grilli's t sqrt(g/h0) with h0 = d [m]; the preset's dt_star up to its
+    resolution dt_ny, scaled by dt_ny / ny finer (g [m/s^2])."""
     # time scale: the seed's t sqrt(g/h) with its slope height h; grilli's t sqrt(g/h0)
-    tscale = math.sqrt((h_slope if prm["preset"] == "seed" else d) / g)
-    t_end = prm["t_end"] if prm["t_end"] is not None else pre["t_star_end"] * tscale
+    time_scale = math.sqrt((h_slope if params["preset"] == "seed" else d) / g)
+    t_end = params["t_end"] if params["t_end"] is not None else preset["t_star_end"] * time_scale
     # finer than the preset's resolution the step shrinks with dx (constant Courant number):
     # measured, seed preset at ny 37 with the seed's 0.008 (Courant ~1.1 in the run-up) the
     # slamming broke up after t = 5 s (u_max 160 m/s)
-    fixed_dt = (prm["dt_star"] if prm["dt_star"] is not None
-                else pre["dt_star"] * min(1.0, pre["dt_ny"] / ny)) * tscale
-    info = {"preset": prm["preset"], "a": a, "d": d, "length": length, "toe": toe,
-            "slope_deg": math.degrees(alpha), "slope_height": h_slope, "tank_top": top,
-            "ny": ny, "probe_p1": [toe + h1 / math.tan(alpha), h1], "gauges": gauges,
-            "still_level": y_still, "piston_stroke": law.stroke, "piston_k": law.k,
-            "celerity": law.c, "depth": d, "n_fluid_lattice": n}
-    metrics = functools.partial(validation.metrics, preset=prm["preset"], a=a, d=d, law=law,
-                                gauges=gauges, toe=toe, g=g, rho0=rho0)
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
-                 t_end=t_end, fixed_dt=fixed_dt, time_scale=tscale, **scene_settings(prm),
-                 snapshot_every=t_end / 50.0 if t_end > 0 else None,
-                 domain=(-4 * dx, length + 4 * dx, -4 * dx, 3.0 * top), probes=probes,
-                 info=info, wall_groups=(WallGroup(moving, law, "piston"),),
-                 sweep=SweepingCorner(n + foot, swept), metrics=metrics)
+    fixed_dt = (params["dt_star"] if params["dt_star"] is not None
+                else preset["dt_star"] * min(1.0, preset["dt_ny"] / ny)) * time_scale
+    return time_scale, t_end, fixed_dt

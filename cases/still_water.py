@@ -51,79 +51,81 @@ PARAMS = (
 )
 
 
-def build(prm, numerics):
+def build(params, numerics):
     """The tank of still water: the fluid lattice (jittered with --jitter) whose top row is the
     free surface (none with --closed), the tank walls (a roof with --closed) with three dummy
     layers, the droplet if any, the probe p_probe (the seed's Table 4 particle) and, with a
     droplet, droplet_x and droplet_y [m], and the metrics (validation.still_water.metrics).
     Reads ny, length [m], depth [m], jitter, seed, closed, droplet, dx, rho0 [kg/m^3],
     g [m/s^2] and t_end [s]; numerics: the run's pressure_system.Numerics. Returns the Scene."""
-    h, L_req = prm["depth"], prm["length"]
-    dx = h / prm["ny"]
-    if prm["dx"] is not None:
-        if abs(prm["dx"] - dx) > 1e-9 * dx:
-            raise ConfigError(f"--dx {prm['dx']:g} contradicts --ny {prm['ny']} (depth {h:g} m "
-                              f"gives dx = {dx:g} m); give one of them")
+    h, L_requested = params["depth"], params["length"]
+    dx = h / params["ny"]
+    if params["dx"] is not None:
+        if abs(params["dx"] - dx) > 1e-9 * dx:
+            raise ConfigError(f"--dx {params['dx']:g} contradicts --ny {params['ny']} (depth "
+                              f"{h:g} m gives dx = {dx:g} m); give one of them")
     # the tank is the nearest whole number of spacings long (the fluid fills it on the dx
     # lattice); L is the length really built (the requested one when whole), for the walls,
     # the probe at L/2 and the droplet's bounds
-    fill = lattice_fill(L_req, dx, "--length", "the tank is {} m long", unit="spacings")
+    fill = lattice_fill(L_requested, dx, "--length", "the tank is {} m long", unit="spacings")
     L = fill.length
     nx = fill.count - 1
     if nx < 2:
-        raise ConfigError(f"--length {L_req:g} m holds fewer than 2 fluid columns at dx = {dx:g} m"
-                          f" ({nx}); use --length >= {3 * dx:g}")
-    rho0, g = prm["rho0"], prm["g"]
-    closed = prm["closed"]
-    fluid, top = fluid_block(dx, dx, nx, prm["ny"], dx, rho0, jitter=prm["jitter"],
-                             rng=np.random.default_rng(prm["seed"]), keep_top_row_height=True)
+        raise ConfigError(f"--length {L_requested:g} m holds fewer than 2 fluid columns at dx = "
+                          f"{dx:g} m ({nx}); use --length >= {3 * dx:g}")
+    rho0, g = params["rho0"], params["g"]
+    closed = params["closed"]
+    fluid, top = fluid_block(dx, dx, nx, params["ny"], dx, rho0, jitter=params["jitter"],
+                             rng=np.random.default_rng(params["seed"]), keep_top_row_height=True)
     fluid.free_surface[:] = top & (not closed)   # the seed's definition: p = 0 on the top row
     wall_top = h + dx if closed else h
     parts = [fluid]
     drop = None
-    if prm["droplet"] is not None:
+    if params["droplet"] is not None:
         if closed:
             raise ConfigError("--droplet needs a free surface to fall to: drop --closed true")
-        drop = _parse_droplet(prm["droplet"], L, h, dx, numerics)
+        drop = _parse_droplet(params["droplet"], L, h, dx, numerics)
         one, _ = fluid_block(drop[0], drop[1], 1, 1, dx, rho0)
         parts.append(one)
         # side walls raised to the first whole spacing at least 2 dx above the droplet
         wall_top = math.ceil((drop[1] + 2.0 * dx) / dx - 1e-9) * dx
     tank = rectangular_tank(L, wall_top, dx, n_dummy=3, rho0=rho0, closed=closed)
-    ps = assemble_scene_particles(parts + [tank])
-    drop_gid = int(nx * prm["ny"]) if drop is not None else None
+    particles = assemble_scene_particles(parts + [tank])
+    drop_gid = int(nx * params["ny"]) if drop is not None else None
 
-    def probe_index(ps):
-        f = np.flatnonzero(ps.kind == FLUID)
-        # the fluid particle nearest to (L/2, dx): the seed's Table 4 point
-        d = (ps.x[f, 0] - 0.5 * L) ** 2 + (ps.x[f, 1] - dx) ** 2
-        return f[np.argmin(d)]
+    def probe_index(particles):
+        """The fluid particle nearest to (L/2, dx): the seed's Table 4 point."""
+        fluid = np.flatnonzero(particles.kind == FLUID)
+        distance2 = (particles.x[fluid, 0] - 0.5 * L) ** 2 + (particles.x[fluid, 1] - dx) ** 2
+        return fluid[np.argmin(distance2)]
 
-    probes = {"p_probe": lambda ctx: float(ctx.ps.p[probe_index(ctx.ps)])}
+    probes = {"p_probe": lambda context: float(
+        context.particles.p[probe_index(context.particles)])}
     if drop is not None:
         def droplet(axis):
-            def probe(ctx):         # collective: the owner's value, -inf elsewhere, maxed
-                k = np.flatnonzero((ctx.ps.gid == drop_gid) & ctx.owned)
-                return float(ctx.decomp.allmax(float(ctx.ps.x[k[0], axis]) if k.size
-                                               else -math.inf))
+            def probe(context):     # collective: the owner's value, -inf elsewhere, maxed
+                particles = context.particles
+                k = np.flatnonzero((particles.gid == drop_gid) & context.owned)
+                return float(context.decomp.allmax(float(particles.x[k[0], axis]) if k.size
+                                                   else -math.inf))
             return probe
         probes.update(droplet_x=droplet(0), droplet_y=droplet(1))
-    info = {"depth": h, "length": L, "length_requested": L_req, "closed": closed,
+    info = {"depth": h, "length": L, "length_requested": L_requested, "closed": closed,
             "analytic": "p = rho0 g (depth - y)" + (" + const" if closed else "")}
     if drop is not None:
         info.update(droplet=list(drop), droplet_gid=drop_gid)
     metrics = functools.partial(validation.metrics, probe_index=probe_index, depth=h, rho0=rho0,
                                 g=g, closed=closed, droplet_gid=drop_gid)
-    return Scene(particles=ps, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
-                 t_end=prm["t_end"] or 0.0, metrics=metrics, **scene_settings(prm),
+    return Scene(particles=particles, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),
+                 t_end=params["t_end"] or 0.0, metrics=metrics, **scene_settings(params),
                  time_scale=float(np.sqrt(h / g)), probes=probes, info=info,
                  warnings=[fill.warning] if fill.warning else [])
 
 
 def _parse_droplet(text, L, h, dx, numerics):
-    m = re.fullmatch(r"\s*([^,]+),([^,]+)\s*", text)
+    match = re.fullmatch(r"\s*([^,]+),([^,]+)\s*", text)
     try:
-        x, y = float(m.group(1)), float(m.group(2))
+        x, y = float(match.group(1)), float(match.group(2))
     except (AttributeError, ValueError):
         raise ConfigError(f"--droplet {text!r}: expected X,Y in metres, e.g. "
                           f"--droplet {L / 2:g},{h + 10 * dx:g}") from None

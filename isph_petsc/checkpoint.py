@@ -36,20 +36,20 @@ def checkpoint_path(output):
     return os.path.splitext(os.path.abspath(output))[0] + ".checkpoint.h5"
 
 
-def write(path, decomp, ps, x_lists, meta, history):
-    """Writes the checkpoint (collective: particles gathered by gid on rank 0, which writes).
-    history: {"solver": {stat: list}, "probes": {...}, "steps": {...}}. A write that fails
-    (disk full, ...) leaves the previous checkpoint as it was, removes the .tmp and raises
-    WriteError on every rank."""
-    n = ps.n_owned
-    parent_gid = parent_gids(ps)[:n]
-    arrays = [getattr(ps, k)[:n] for k in _ARRAYS] + [parent_gid, x_lists[:n]]
-    got = decomp.gather_by_gid(ps.gid[:n], *arrays)
+def write(path, decomp, particles, x_lists, meta, history):
+    """Writes the checkpoint of the local ``particles`` (collective: gathered by gid on rank 0,
+    which writes). history: {"solver": {stat: list}, "probes": {...}, "steps": {...}}. A write
+    that fails (disk full, ...) leaves the previous checkpoint as it was, removes the .tmp and
+    raises WriteError on every rank."""
+    n = particles.n_owned
+    parent_gid = parent_gids(particles)[:n]
+    arrays = [getattr(particles, k)[:n] for k in _ARRAYS] + [parent_gid, x_lists[:n]]
+    gathered = decomp.gather_by_gid(particles.gid[:n], *arrays)
     failed = None
-    if got is not None:                  # rank 0
+    if gathered is not None:                  # rank 0
         tmp = path + ".tmp"
         try:
-            _write_file(tmp, meta, got, history)
+            _write_file(tmp, meta, gathered, history)
             os.replace(tmp, path)
         except OSError as e:
             failed = os_error_info(e)
@@ -64,29 +64,30 @@ def write(path, decomp, ps, x_lists, meta, history):
                               f"{meta['time']:.6g} s")
 
 
-def _write_file(tmp, meta, got, history):
+def _write_file(tmp, meta, gathered, history):
     """The checkpoint file ``tmp``, on disk; OSError if any write failed (through the guard:
     HDF5 never sees the error and closes cleanly)."""
-    g = GuardedFile(tmp)
+    guarded = GuardedFile(tmp)
     try:
-        with h5py.File(g, "w") as f:
-            m = f.create_group("meta")
-            m.attrs["format"] = FORMAT
+        with h5py.File(guarded, "w") as f:
+            meta_group = f.create_group("meta")
+            meta_group.attrs["format"] = FORMAT
             for k, v in meta.items():
-                m.attrs[k] = v if isinstance(v, (int, float, str, np.number)) else json.dumps(v)
-            gp = f.create_group("particles")
-            for k, a in zip(_ARRAYS + ("parent_gid", "x_lists"), got):
-                gp.create_dataset(k, data=a.astype(np.int8) if a.dtype == bool else a)
-            h = f.create_group("history")
-            for group, cols in history.items():
-                hg = h.create_group(group)
-                for k, vals in cols.items():
-                    hg.create_dataset(k, data=np.asarray(vals))
-        g.fsync()                        # on disk before it replaces the previous one
+                meta_group.attrs[k] = (v if isinstance(v, (int, float, str, np.number))
+                                       else json.dumps(v))
+            particle_group = f.create_group("particles")
+            for k, a in zip(_ARRAYS + ("parent_gid", "x_lists"), gathered):
+                particle_group.create_dataset(k, data=a.astype(np.int8) if a.dtype == bool else a)
+            history_group = f.create_group("history")
+            for group, group_columns in history.items():
+                rows_group = history_group.create_group(group)
+                for k, values in group_columns.items():
+                    rows_group.create_dataset(k, data=np.asarray(values))
+        guarded.fsync()                  # on disk before it replaces the previous one
     finally:
-        g.close()
-    if g.error is not None:
-        raise g.error
+        guarded.close()
+    if guarded.error is not None:
+        raise guarded.error
 
 
 def read(path, case_name):
@@ -97,29 +98,31 @@ def read(path, case_name):
                           "beside its output every --checkpoint-interval seconds)")
     try:
         with h5py.File(path, "r") as f:
-            m = dict(f["meta"].attrs)
-            fmt = m.get("format")
-            if isinstance(fmt, str) and fmt.startswith("isph_petsc-checkpoint-") and fmt != FORMAT:
+            meta = dict(f["meta"].attrs)
+            found = meta.get("format")
+            if (isinstance(found, str) and found.startswith("isph_petsc-checkpoint-")
+                    and found != FORMAT):
                 raise ConfigError(f"--restart {path!r} was written by another version of "
-                                  f"isph_petsc (format {fmt!r}; this one reads {FORMAT!r}): "
+                                  f"isph_petsc (format {found!r}; this one reads {FORMAT!r}): "
                                   "run the case again from the start")
-            if fmt != FORMAT:
+            if found != FORMAT:
                 raise ConfigError(f"--restart {path!r} is not an isph_petsc checkpoint (format "
-                                  f"{fmt!r}); give the FILE.checkpoint.h5 of a run")
+                                  f"{found!r}); give the FILE.checkpoint.h5 of a run")
             parts = {k: f["particles"][k][...] for k in f["particles"]}
-            hist = {g: {k: f["history"][g][k][...] for k in f["history"][g]}
-                    for g in f["history"]}
+            history = {group: {k: f["history"][group][k][...] for k in f["history"][group]}
+                       for group in f["history"]}
     except ConfigError:
         raise
     except (OSError, KeyError) as e:
         raise ConfigError(f"--restart {path!r}: unreadable or incomplete checkpoint ({e}); use "
                           "an earlier one or start the run again") from None
-    if m["case"] != case_name:
-        raise ConfigError(f"--restart {path!r} is a checkpoint of case {m['case']!r}, not "
-                          f"{case_name!r}: run it as `isph-petsc run {m['case']} --restart ...`")
-    m["parameters"] = json.loads(m["parameters"])
-    m["laws"] = json.loads(m.get("laws", "[]"))
-    return m, parts, hist
+    if meta["case"] != case_name:
+        raise ConfigError(f"--restart {path!r} is a checkpoint of case {meta['case']!r}, not "
+                          f"{case_name!r}: run it as `isph-petsc run {meta['case']} --restart "
+                          "...`")
+    meta["parameters"] = json.loads(meta["parameters"])
+    meta["laws"] = json.loads(meta.get("laws", "[]"))
+    return meta, parts, history
 
 
 def check_parameters(saved, given, path):
@@ -137,27 +140,28 @@ def check_parameters(saved, given, path):
                           "--snapshot-every may change)")
 
 
-def restore(ps, parts):
-    """The built scene's particles ``ps`` (in the build order) with the checkpoint's state:
+def restore(particles, parts):
+    """The built scene's ``particles`` (in the build order) with the checkpoint's state:
     particles lost before the checkpoint are dropped, the rest take every saved field (kinds
-    and parents too: a piston's sweep changes them). Returns (new ps, x_lists)."""
+    and parents too: a piston's sweep changes them). Returns (new ParticleSet, x_lists)."""
     gid = parts["gid"]
-    pos = np.searchsorted(gid, ps.gid)
-    present = (pos < gid.size) & (gid[np.minimum(pos, gid.size - 1)] == ps.gid)
+    saved_row = np.searchsorted(gid, particles.gid)
+    present = ((saved_row < gid.size)
+               & (gid[np.minimum(saved_row, gid.size - 1)] == particles.gid))
     if np.count_nonzero(present) != gid.size:
         raise ConfigError("--restart: the checkpoint's particles do not belong to this scene "
                           f"({gid.size} saved, {np.count_nonzero(present)} found); restart with "
                           "the checkpoint's parameters")
     keep = np.flatnonzero(present)
-    src = pos[keep]                  # checkpoint row of each kept particle, in build order
-    kw = {k: parts[k][src] for k in _ARRAYS}
-    kw["free_surface"] = kw["free_surface"].astype(bool)
-    pg = parts["parent_gid"][src]
+    rows = saved_row[keep]           # checkpoint row of each kept particle, in build order
+    fields = {k: parts[k][rows] for k in _ARRAYS}
+    fields["free_surface"] = fields["free_surface"].astype(bool)
+    parent_gid = parts["parent_gid"][rows]
     parent = np.full(keep.size, -1, np.int64)
-    has = np.flatnonzero(pg >= 0)
-    order = np.argsort(kw["gid"])
-    parent[has] = order[np.searchsorted(kw["gid"][order], pg[has])]
-    return ParticleSet(**kw, parent=parent), parts["x_lists"][src]
+    with_parent = np.flatnonzero(parent_gid >= 0)
+    order = np.argsort(fields["gid"])
+    parent[with_parent] = order[np.searchsorted(fields["gid"][order], parent_gid[with_parent])]
+    return ParticleSet(**fields, parent=parent), parts["x_lists"][rows]
 
 
 def columns(solve_rows, probes, step_rows):
@@ -166,38 +170,39 @@ def columns(solve_rows, probes, step_rows):
     solver = {}
     if solve_rows:
         for k in solve_rows[0]:
-            vals = [r[k] for r in solve_rows]
-            solver[k] = np.array(vals, dtype="S80") if k == "reason_name" else vals
-    keys = sorted({k for r in step_rows for k in r})
-    steps = {k: [r.get(k, 0) for r in step_rows] for k in keys}
+            values = [row[k] for row in solve_rows]
+            solver[k] = np.array(values, dtype="S80") if k == "reason_name" else values
+    keys = sorted({k for row in step_rows for k in row})
+    steps = {k: [row.get(k, 0) for row in step_rows] for k in keys}
     return {"solver": solver, "probes": dict(probes), "steps": steps}
 
 
-def replay(hist, writer, probes, stats_type):
+def replay(history, writer, probes, stats_type):
     """The saved histories back into the runner's lists and the new output file's queues.
     Returns (solve stats, solve rows, step rows); ``probes`` (the runner's dict of lists) is
     extended in place. stats_type: the SolveStats class."""
     from dataclasses import fields
-    sv = hist.get("solver", {})
+    solver = history.get("solver", {})
     names = [f.name for f in fields(stats_type)]
     stats, rows = [], []
-    for i in range(len(sv.get("step", []))):
-        d = {k: (sv[k][i].decode() if k == "reason_name" else sv[k][i].item()) for k in sv}
+    for i in range(len(solver.get("step", []))):
+        row = {k: (solver[k][i].decode() if k == "reason_name" else solver[k][i].item())
+               for k in solver}
         # a field added since the checkpoint was written keeps its default
-        st = stats_type(**{k: d[k] for k in names if k in d})
-        stats.append(st)
-        rows.append(d)
-        writer.append_solve(int(d["step"]), float(d["time"]), st)
-    pr = hist.get("probes", {})
-    for i in range(len(pr.get("time", []))):
-        vals = {k: float(pr[k][i]) for k in pr}
-        for k, v in vals.items():
+        stat = stats_type(**{k: row[k] for k in names if k in row})
+        stats.append(stat)
+        rows.append(row)
+        writer.append_solve(int(row["step"]), float(row["time"]), stat)
+    probe_columns = history.get("probes", {})
+    for i in range(len(probe_columns.get("time", []))):
+        values = {k: float(probe_columns[k][i]) for k in probe_columns}
+        for k, v in values.items():
             probes.setdefault(k, []).append(v)
-        writer.append_probes(vals.pop("time"), vals)
-    st = hist.get("steps", {})
+        writer.append_probes(values.pop("time"), values)
+    steps = history.get("steps", {})
     step_rows = []
-    for i in range(len(st.get("step", []))):
-        row = {k: st[k][i].item() for k in st}
+    for i in range(len(steps.get("step", []))):
+        row = {k: steps[k][i].item() for k in steps}
         step_rows.append(row)
         writer.append_step(row)
     return stats, rows, step_rows

@@ -1,6 +1,6 @@
-"""Geometry builders: fluid blocks, rectangular tanks and polyline walls (one wall row plus
-dummy layers; polygon_walls, in polyline_walls.py and named here too, for slope beaches,
-shelves and other straight-segment walls).
+"""Geometry builders: fluid blocks and rectangular tanks (one wall row plus dummy layers).
+Walls along any polyline (slope beaches, shelves and other straight-segment walls) are built
+by polyline_walls.polygon_walls.
 
 Conventions (isph_r_method.md 3 and 7): the wall row lies on the boundary with spacing dx, the
 tank's inner bottom-left corner is at (0, 0), normals point out of the fluid into the wall, and
@@ -15,9 +15,6 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from .particles import FLUID, ParticleSet
-# the polyline walls are built in their own module; its builders are named here as well
-# (cases/solitary_wave.py imports them from here), so that every scene builder is found here
-from .polyline_walls import polygon_walls, polyline_signed_distance, segment_normals  # noqa: F401
 from .polyline_walls import wall_particle_set
 
 

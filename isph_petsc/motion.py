@@ -16,7 +16,10 @@ import numpy as np
 
 
 class Fixed:
+    """A wall that does not move: X = U = A = 0 at every time."""
+
     def state(self, t):
+        """(X [m], U [m/s], A [m/s^2]) at time t [s]: all zero."""
         z = np.zeros(2)
         return z, z.copy(), z.copy()
 
@@ -33,6 +36,7 @@ class Sway:
         self.e = d / np.linalg.norm(d)
 
     def state(self, t):
+        """(X [m], U [m/s], A [m/s^2]) of the sway at time t [s], along the unit direction e."""
         w, a0 = self.omega, self.a0
         return (a0 * (1.0 - math.cos(w * t)) * self.e, a0 * w * math.sin(w * t) * self.e,
                 a0 * w * w * math.cos(w * t) * self.e)
@@ -83,10 +87,14 @@ class GoringPiston:
         finds the same positions to the last bit)."""
         return self._x
 
-    def set_warm_state(self, v):
-        self._x = float(v)
+    def set_warm_state(self, value):
+        """Restores the Newton warm start ``warm_state`` returned (the piston position [m])."""
+        self._x = float(value)
 
     def state(self, t):
+        """(X [m], U [m/s], A [m/s^2]) of the piston at time t [s], along the unit direction e:
+        X = x_p(t) (``position``, which warm-starts the next call from it), the paddle velocity
+        U = c eta / (d + eta) and its time derivative."""
         x = self.position(t)
         th = self.k * (self.c * t - x - self.lam)
         sech2 = 1.0 / math.cosh(th) ** 2

@@ -77,50 +77,52 @@ class PressureSystem:
         return self.rhs.shape[0]
 
 
-def neighbours(ps, numerics, dx):
+def neighbours(particles, numerics, dx):
     """CSR neighbour lists within the pressure stencil radius R_i + 2h."""
-    return neighbour_csr(ps.x, numerics.stencil_radius(dx))
+    return neighbour_csr(particles.x, numerics.stencil_radius(dx))
 
 
 def global_rows(row_type, n_owned, row_start=0):
     """Global row ids: owned non-dummy particles numbered from row_start in particle order."""
     row_of = np.full(row_type.shape[0], -1, np.int64)
-    own = np.flatnonzero(row_type[:n_owned] != rankine.NONE)
-    row_of[own] = row_start + np.arange(own.size)
+    owned = np.flatnonzero(row_type[:n_owned] != rankine.NONE)
+    row_of[owned] = row_start + np.arange(owned.size)
     return row_of
 
 
-def singular_blocks_distributed(decomp, ps, indptr, cols, row_particle, row_of, dlink):
+def singular_blocks_distributed(decomp, particles, indptr, cols, row_particle, row_of, dlink):
     """blocks_without_dirichlet over all ranks (collective): the rows of this rank in a global
     connected block of the matrix graph that has no Dirichlet row or link anywhere, and each
     row's block label (the smallest gid in the block)."""
-    has = np.flatnonzero(row_of >= 0)
-    order = np.argsort(row_of[has])
-    root = particle_components(indptr, cols, row_particle, row_of[has][order], has[order],
-                               len(ps))
-    label = decomp.connected_labels(root, ps.gid)
+    with_row = np.flatnonzero(row_of >= 0)
+    order = np.argsort(row_of[with_row])
+    root = particle_components(indptr, cols, row_particle, row_of[with_row][order], with_row[order],
+                               len(particles))
+    label = decomp.connected_labels(root, particles.gid)
     row_label = label[row_particle]
-    lab_d = np.unique(row_label[dlink])
-    with_d = decomp.allgather_rows(lab_d.astype(float).reshape(-1, 1))[:, 0].astype(np.int64)
-    return ~np.isin(row_label, with_d), row_label
+    labels_with_dirichlet = np.unique(row_label[dlink])
+    labels_gathered = decomp.allgather_rows(labels_with_dirichlet.astype(float).reshape(-1, 1))
+    global_with_dirichlet = labels_gathered[:, 0].astype(np.int64)
+    return ~np.isin(row_label, global_with_dirichlet), row_label
 
 
-def pin_distributed(decomp, ps, row_type, row_particle, singular, row_label, rho_star, pin_mask):
+def pin_distributed(decomp, particles, row_type, row_particle, singular, row_label, rho_star,
+                    pin_mask):
     """Pins the lowest-density fluid particle of each singular global block (collective):
     every rank proposes its best candidate per block and the owner of the global best pins it
     (and marks it in pin_mask). Returns the number of blocks pinned."""
-    props = []
-    for lab in np.unique(row_label[singular]):
-        cand = row_particle[singular & (row_label == lab)]
-        key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
-        k = int(np.lexsort((ps.gid[cand], key))[0])
-        props.append((lab, key[k], ps.gid[cand[k]]))
-    table = decomp.allgather_rows(np.array(props, float).reshape(-1, 3))
+    proposals = []
+    for label in np.unique(row_label[singular]):
+        candidates = row_particle[singular & (row_label == label)]
+        key = np.where(particles.kind[candidates] == FLUID, rho_star[candidates], np.inf)
+        k = int(np.lexsort((particles.gid[candidates], key))[0])
+        proposals.append((label, key[k], particles.gid[candidates[k]]))
+    table = decomp.allgather_rows(np.array(proposals, float).reshape(-1, 3))
     pinned = 0
-    for lab in np.unique(table[:, 0]):
-        rows = table[table[:, 0] == lab]
+    for label in np.unique(table[:, 0]):
+        rows = table[table[:, 0] == label]
         best = rows[np.lexsort((rows[:, 2], rows[:, 1]))[0]]
-        mine = np.flatnonzero(ps.gid[: ps.n_owned] == int(best[2]))
+        mine = np.flatnonzero(particles.gid[: particles.n_owned] == int(best[2]))
         if mine.size:
             row_type[mine[0]] = rankine.DIRICHLET
             pin_mask[mine[0]] = True
@@ -128,8 +130,8 @@ def pin_distributed(decomp, ps, row_type, row_particle, singular, row_label, rho
     return pinned
 
 
-def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_star, dt, gamma,
-                             p_dirichlet=None, row_type=None, row_start=0, n_global=None,
+def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel, rho_star, dt,
+                             gamma, p_dirichlet=None, row_type=None, row_start=0, n_global=None,
                              low_order=None, decomp=None):
     """The equilibrated pressure system at the particles' current positions.
 
@@ -144,35 +146,36 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
     particle to p = 0 (isph_r_method.md 4), and the rows are assembled again.
     """
     distributed = decomp is not None and decomp.size > 1
-    row_kind, radius = classify(ps, nbr, numerics, dx, decomp if distributed else None)
+    row_kind, radius = classify(particles, nbr, numerics, dx, decomp if distributed else None)
     if row_type is None:
         row_type = row_kind
-    wall_rhs, dummy_value = boundary_data(ps, ustar, wall_vel, rho0, dt)
-    p_given = np.zeros(len(ps)) if p_dirichlet is None else p_dirichlet
-    low = np.zeros(len(ps), np.bool_) if low_order is None else low_order
+    wall_rhs, dummy_value = boundary_data(particles, ustar, wall_vel, rho0, dt)
+    p_given = np.zeros(len(particles)) if p_dirichlet is None else p_dirichlet
+    low = np.zeros(len(particles), np.bool_) if low_order is None else low_order
     pinned = 0
-    pin_mask = np.zeros(len(ps), np.bool_)
+    pin_mask = np.zeros(len(particles), np.bool_)
     for _ in range(2):
         if distributed:
             # this rank's rows are the contiguous block after the lower ranks' rows
-            n_local = int(np.count_nonzero(row_type[: ps.n_owned] != rankine.NONE))
+            n_local = int(np.count_nonzero(row_type[: particles.n_owned] != rankine.NONE))
             row_start, n_global = decomp.exscan(n_local), decomp.allsum(n_local)
-        row_of = global_rows(row_type, ps.n_owned, row_start)
+        row_of = global_rows(row_type, particles.n_owned, row_start)
         if distributed:
             decomp.update(row_of)     # ghost columns carry their owner's global row id
         used_type = row_type.copy()
         indptr, cols, vals, rhs, row_particle, dlink, counts = rankine.assemble_rows(
-            ps.n_owned, ps.x, ps.vol, row_type, row_of, ps.parent, dummy_value, p_given, radius,
-            ps.normal, wall_rhs, ustar, rho_star, nbr[0], nbr[1], numerics.h(dx),
-            KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls], numerics.n_theta, gamma,
-            rho0, dt, dx, numerics.equilibrate, numerics.centre == "nodal", used_type, low)
+            particles.n_owned, particles.x, particles.vol, row_type, row_of, particles.parent,
+            dummy_value, p_given, radius, particles.normal, wall_rhs, ustar, rho_star, nbr[0],
+            nbr[1], numerics.h(dx), KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls],
+            numerics.n_theta, gamma, rho0, dt, dx, numerics.equilibrate,
+            numerics.centre == "nodal", used_type, low)
         if distributed:
-            singular, root = singular_blocks_distributed(decomp, ps, indptr, cols, row_particle,
-                                                         row_of, dlink)
+            singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,
+                                                         row_particle, row_of, dlink)
             if not decomp.allmax(int(singular.any())):
                 break
             row_type = row_type.copy()
-            pinned += pin_distributed(decomp, ps, row_type, row_particle, singular, root,
+            pinned += pin_distributed(decomp, particles, row_type, row_particle, singular, root,
                                       rho_star, pin_mask)
             decomp.update(row_type)   # the pinned particle is Dirichlet in its ghosts' rows too
             continue
@@ -180,7 +183,7 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
         if not singular.any():
             break
         row_type = row_type.copy()
-        pinned += pin_serial(ps, row_type, row_particle, singular, root, rho_star, pin_mask)
+        pinned += pin_serial(particles, row_type, row_particle, singular, root, rho_star, pin_mask)
     return PressureSystem(indptr=indptr, cols=cols, vals=vals, rhs=rhs, row_particle=row_particle,
                           row_type=used_type, row_of=row_of, R=radius,
                           mls_counts=row_counts(counts), dummy_value=dummy_value,
@@ -188,13 +191,14 @@ def assemble_pressure_system(ps, nbr, numerics, dx, rho0, ustar, wall_vel, rho_s
                           n_global=rhs.shape[0] if n_global is None else n_global)
 
 
-def classify(ps, nbr, numerics, dx, decomp=None):
+def classify(particles, nbr, numerics, dx, decomp=None):
     """(row kind per particle, Rankine radius R_i [m] per particle) in one numba pass
     (rankine.classify_and_radius); with a decomposition the ghosts take their owners' kinds."""
-    row_kind = np.empty(len(ps), np.int8)
-    radius = np.empty(len(ps))
-    rankine.classify_and_radius(ps.x, ps.kind, ps.free_surface, nbr[0], nbr[1], numerics.h(dx),
-                                numerics.r_factor, R_FLOOR * dx, numerics.r_factor * R_CAP * dx,
+    row_kind = np.empty(len(particles), np.int8)
+    radius = np.empty(len(particles))
+    rankine.classify_and_radius(particles.x, particles.kind, particles.free_surface, nbr[0],
+                                nbr[1], numerics.h(dx), numerics.r_factor, R_FLOOR * dx,
+                                numerics.r_factor * R_CAP * dx,
                                 MIN_FLUID_NEIGHBOURS_NEUMANN, numerics.waterline_dirichlet,
                                 row_kind, radius)
     if decomp is not None:
@@ -202,15 +206,15 @@ def classify(ps, nbr, numerics, dx, decomp=None):
     return row_kind, radius
 
 
-def pin_serial(ps, row_type, row_particle, singular, root, rho_star, pin_mask):
+def pin_serial(particles, row_type, row_particle, singular, root, rho_star, pin_mask):
     """Pins the lowest-density particle of each block without a Dirichlet row (one rank): its
     row becomes Dirichlet, p = 0 (isph_r_method.md 4). Ties go to the lowest gid, as on
     several ranks (pin_distributed). Returns the number of blocks pinned."""
     pinned = 0
-    for comp in np.unique(root[singular]):
-        cand = row_particle[root == comp]
-        key = np.where(ps.kind[cand] == FLUID, rho_star[cand], np.inf)
-        k = cand[np.lexsort((ps.gid[cand], key))[0]]
+    for block in np.unique(root[singular]):
+        candidates = row_particle[root == block]
+        key = np.where(particles.kind[candidates] == FLUID, rho_star[candidates], np.inf)
+        k = candidates[np.lexsort((particles.gid[candidates], key))[0]]
         row_type[k] = rankine.DIRICHLET
         pin_mask[k] = True
         pinned += 1
@@ -232,11 +236,11 @@ def row_counts(counts):
     return out
 
 
-def pressure_of_particles(ps, system, solution):
+def pressure_of_particles(particles, system, solution):
     """Per-particle pressure from the solution: unknowns take their value, dummies the
     elimination p_d = p_parent + dummy_value (owned particles; ghosts come from the halo)."""
-    p = np.zeros(len(ps))
+    p = np.zeros(len(particles))
     p[system.row_particle] = solution
-    d = np.flatnonzero(ps.kind[: ps.n_owned] == DUMMY)
-    p[d] = p[ps.parent[d]] + system.dummy_value[d]
+    dummies = np.flatnonzero(particles.kind[: particles.n_owned] == DUMMY)
+    p[dummies] = p[particles.parent[dummies]] + system.dummy_value[dummies]
     return p

@@ -1,7 +1,8 @@
-"""Probes a case attaches to its scene: each is a callable f(ctx) -> float evaluated after every
-pressure solve and stored as /probes/<name> (ctx: stepper.ProbeContext). Probes are
-collective: each rank uses its owned particles and ctx.decomp reduces over the ranks, so all
-ranks return the value a serial run computes (to round-off: sums are taken in another order)."""
+"""Probes a case attaches to its scene: each is a callable f(context) -> float evaluated after
+every pressure solve and stored as /probes/<name> (context: stages.checks.ProbeContext). Probes
+are collective: each rank uses its owned particles and context.decomp reduces over the ranks,
+so all ranks return the value a serial run computes (to round-off: sums are taken in another
+order)."""
 import numpy as np
 
 from .kernels.probes import shepard_sums, surface_height
@@ -17,17 +18,19 @@ class WallPressure:
         self.x, self.y = float(x), float(y)
 
     @staticmethod
-    def average_at(ctx, x, y):
+    def average_at(context, x, y):
         """The kernel average of the fluid pressure [Pa] at (x, y) [m] (0 where no fluid is
         within 2h). Collective."""
-        particles = ctx.ps
-        num, den = shepard_sums(x, y, particles.x, particles.vol, particles.p,
-                                (particles.kind == FLUID) & ctx.owned, ctx.h, ctx.kernel)
-        num, den = ctx.decomp.allsum(num), ctx.decomp.allsum(den)
-        return num / den if den > 0.0 else 0.0
+        particles = context.particles
+        numerator, denominator = shepard_sums(x, y, particles.x, particles.vol, particles.p,
+                                              (particles.kind == FLUID) & context.owned,
+                                              context.h, context.kernel)
+        numerator = context.decomp.allsum(numerator)
+        denominator = context.decomp.allsum(denominator)
+        return numerator / denominator if denominator > 0.0 else 0.0
 
-    def __call__(self, ctx):
-        return self.average_at(ctx, self.x, self.y)
+    def __call__(self, context):
+        return self.average_at(context, self.x, self.y)
 
 
 class MovingWallPressure(WallPressure):
@@ -37,9 +40,9 @@ class MovingWallPressure(WallPressure):
         super().__init__(x, y)
         self.law = law
 
-    def __call__(self, ctx):
-        X = self.law.state(ctx.time)[0]
-        return self.average_at(ctx, self.x + X[0], self.y + X[1])
+    def __call__(self, context):
+        X = self.law.state(context.time)[0]
+        return self.average_at(context, self.x + X[0], self.y + X[1])
 
 
 class SurgeFront:
@@ -50,10 +53,11 @@ class SurgeFront:
         """The wall at x = x_wall [m]; direction +1 for a flow towards +x, -1 towards -x."""
         self.x_wall, self.direction = float(x_wall), float(direction)
 
-    def __call__(self, ctx):
-        x_body = ctx.ps.x[ctx.body & ctx.owned, 0]
-        v = float(np.max(self.direction * (x_body - self.x_wall))) if x_body.size else -np.inf
-        return float(ctx.decomp.allmax(v))
+    def __call__(self, context):
+        x_body = context.particles.x[context.body & context.owned, 0]
+        lead = (float(np.max(self.direction * (x_body - self.x_wall))) if x_body.size
+                else -np.inf)
+        return float(context.decomp.allmax(lead))
 
 
 class ColumnHeight:
@@ -64,11 +68,12 @@ class ColumnHeight:
         """The wall line x = x_wall [m] and the bed's height y_bed [m]."""
         self.x_wall, self.y_bed = float(x_wall), float(y_bed)
 
-    def __call__(self, ctx):
-        particles = ctx.ps
-        near = ctx.body & ctx.owned & (np.abs(particles.x[:, 0] - self.x_wall) < 1.5 * ctx.dx)
-        top = float(ctx.decomp.allmax(float(particles.x[near, 1].max()) if near.any()
-                                      else -np.inf))
+    def __call__(self, context):
+        particles = context.particles
+        near = (context.body & context.owned
+                & (np.abs(particles.x[:, 0] - self.x_wall) < 1.5 * context.dx))
+        top = float(context.decomp.allmax(float(particles.x[near, 1].max()) if near.any()
+                                          else -np.inf))
         return top - self.y_bed if np.isfinite(top) else 0.0
 
 
@@ -77,7 +82,7 @@ class WaveGauge:
     motion law ``law`` when given: a gauge fixed to a moving tank, like MovingWallPressure).
 
     y_s is the highest y on the vertical line through the gauge at which the kernel-summed
-    fluid fraction phi(y) = sum_j V_j W(|(x, y) - x_j|, h) of the main body (ctx.body: spray
+    fluid fraction phi(y) = sum_j V_j W(|(x, y) - x_j|, h) of the main body (context.body: spray
     and droplets do not count) falls through 1/2 (kernels.probes.surface_height, scanned in
     steps of dx/4 and bisected to 1e-6 dx). phi is ~1 inside the fluid; by the kernel's
     symmetry a fluid half-space gives exactly 1/2 on its face, so y_s is the top of the
@@ -91,28 +96,28 @@ class WaveGauge:
         """The gauge at x [m] on still water of surface height y_still [m]."""
         self.x, self.y_still, self.law = float(x), float(y_still), law
 
-    def __call__(self, ctx):
-        x = self.x + (self.law.state(ctx.time)[0][0] if self.law is not None else 0.0)
-        particles = ctx.ps
-        use = ctx.body & ctx.owned
-        if ctx.decomp.size > 1:
+    def __call__(self, context):
+        x = self.x + (self.law.state(context.time)[0][0] if self.law is not None else 0.0)
+        particles = context.particles
+        use = context.body & context.owned
+        if context.decomp.size > 1:
             # the main body's particles within 2h of the line, from every rank (a few columns)
-            near = np.flatnonzero(use & (np.abs(particles.x[:, 0] - x) < 2.0 * ctx.h))
-            rows = ctx.decomp.allgather_rows(np.column_stack([particles.x[near],
-                                                              particles.vol[near]]))
+            near = np.flatnonzero(use & (np.abs(particles.x[:, 0] - x) < 2.0 * context.h))
+            rows = context.decomp.allgather_rows(np.column_stack([particles.x[near],
+                                                                  particles.vol[near]]))
             positions = np.ascontiguousarray(rows[:, :2])
             vol = np.ascontiguousarray(rows[:, 2])
             use = np.ones(positions.shape[0], bool)
         else:
             positions, vol = particles.x, particles.vol
-        y_surface = surface_height(x, positions, vol, use, ctx.h, ctx.kernel, 0.25 * ctx.dx,
-                                   1e-6 * ctx.dx)
+        y_surface = surface_height(x, positions, vol, use, context.h, context.kernel,
+                                   0.25 * context.dx, 1e-6 * context.dx)
         return float(y_surface - self.y_still)
 
 
 class FluidVolume:
     """Particle count times cell area dx^2 (what the particles represent)."""
 
-    def __call__(self, ctx):
-        n = int(np.count_nonzero(ctx.ps.kind[: ctx.ps.n_owned] == FLUID))
-        return float(ctx.decomp.allsum(n) * ctx.dx ** 2)
+    def __call__(self, context):
+        n = int(np.count_nonzero(context.particles.kind[: context.particles.n_owned] == FLUID))
+        return float(context.decomp.allsum(n) * context.dx ** 2)

@@ -53,9 +53,9 @@ def system_counters(system, decomp):
     global) and the MLS and row-kind counts (each rank's own rows)."""
     names = [k for k in SYSTEM_COUNTERS if SYSTEM_COUNTERS[k] is not None]
     local = np.array([system.mls_counts[SYSTEM_COUNTERS[k]] for k in names], np.int64)
-    tot = decomp.allsum(local) if decomp.size > 1 else local
+    totals = decomp.allsum(local) if decomp.size > 1 else local
     out = {"pinned_blocks": int(system.pinned)}
-    out.update({k: int(v) for k, v in zip(names, tot)})
+    out.update({k: int(v) for k, v in zip(names, totals)})
     return out
 
 
@@ -63,10 +63,11 @@ def correction_summary(step_rows, initial):
     """The run's "corrections": for every counter its total over the steps, its largest
     per-step value and the number of steps with any; the t = 0 solve's counters apart."""
     keys = list(CORRECTION_COUNTERS) + ["mls_quadratic"]
-    cols = {k: np.array([r.get(k, 0) for r in step_rows], np.int64) for k in keys}
-    return {"total": {k: int(c.sum()) for k, c in cols.items()},
-            "max_per_step": {k: int(c.max()) if c.size else 0 for k, c in cols.items()},
-            "steps_with": {k: int(np.count_nonzero(c)) for k, c in cols.items()},
+    columns = {k: np.array([row.get(k, 0) for row in step_rows], np.int64) for k in keys}
+    return {"total": {k: int(column.sum()) for k, column in columns.items()},
+            "max_per_step": {k: int(column.max()) if column.size else 0
+                             for k, column in columns.items()},
+            "steps_with": {k: int(np.count_nonzero(column)) for k, column in columns.items()},
             "initial_solve": dict(initial)}
 
 
@@ -110,11 +111,12 @@ def solver_summary(solver, record, petsc_options):
     """The summary's "solver": the method, its tolerances and every solve's outcome (a solve
     the direct LU rescued is a Krylov failure: all_converged means every Krylov solve)."""
     stats, rows = record.stats, record.solve_rows
-    its = [s.iterations for s in stats]
-    failed = [r["step"] for r, s in zip(rows, stats) if not s.krylov_converged]
-    rescued = [r["step"] for r, s in zip(rows, stats) if s.direct_fallback]
+    iterations = [s.iterations for s in stats]
+    failed = [row["step"] for row, s in zip(rows, stats) if not s.krylov_converged]
+    rescued = [row["step"] for row, s in zip(rows, stats) if s.direct_fallback]
     return {"ksp_type": solver.ksp_type, "pc_type": solver.pc_type, **solver.tolerances(),
-            "iterations_mean": float(np.mean(its)), "iterations_max": int(np.max(its)),
+            "iterations_mean": float(np.mean(iterations)),
+            "iterations_max": int(np.max(iterations)),
             "solves": len(stats), "all_converged": not failed,
             "krylov_failures": len(failed), "krylov_failure_steps": listed_steps(failed),
             "direct_fallbacks": len(rescued), "direct_fallback_steps": listed_steps(rescued),
@@ -146,13 +148,14 @@ def build_summary(run, metrics):
     """The summary dict of the finished ``run`` (a runner.Run; collective: counts over the
     ranks, stage times maximised over them)."""
     scene, record, decomp, comm = run.scene, run.record, run.decomp, run.comm
-    ps = run.stepper.particles
+    particles = run.stepper.particles
     corrections = correction_summary(record.step_rows, record.initial_counters)
     summary = {
         "case": run.case.NAME, "version": __version__, "provenance": run.meta["provenance"],
         "parameters": run.params, "numerics": dataclasses.asdict(scene.numerics),
-        "n_fluid": int(decomp.allsum(ps.n_fluid)), "n_wall": int(decomp.allsum(ps.n_wall)),
-        "n_dummy": int(decomp.allsum(ps.n_dummy)),
+        "n_fluid": int(decomp.allsum(particles.n_fluid)),
+        "n_wall": int(decomp.allsum(particles.n_wall)),
+        "n_dummy": int(decomp.allsum(particles.n_dummy)),
         "ranks": comm.getSize(), "steps": len(record.stats), "t_end": scene.t_end,
         "dx": scene.dx, "wall_time_s": None, "stage_times_s": None,
         "stages": run.stepper.stages,
@@ -171,7 +174,8 @@ def build_summary(run, metrics):
     if decomp.size > 1:
         summary["decomposition"] = {"axis": "xy"[decomp.axis], "rebuilds": decomp.rebuilds,
                                     "recuts": decomp.recuts,
-                                    "owned_per_rank": comm.tompi4py().allgather(ps.n_owned)}
+                                    "owned_per_rank": comm.tompi4py().allgather(
+                                        particles.n_owned)}
     unused = unused_options()
     if unused and run.root:
         print("warning: PETSc options given but never used (misspelt?): " + " ".join(unused),

@@ -62,8 +62,8 @@ def build_scene(case, config):
         run["fixed_dt"] = None          # an explicit Courant number asks for adaptive steps
     if params.get("snapshot_every") is not None:
         run["snapshot_every"] = params["snapshot_every"]
-    ps = scene.particles
-    run["particles"] = ps.take(spatial_order(ps.x, scene.dx))
+    particles = scene.particles
+    run["particles"] = particles.take(spatial_order(particles.x, scene.dx))
     scene = dataclasses.replace(scene, **run)
     # the case's warnings (a length filled with the nearest whole number of spacings): said
     # once, by rank 0 (every rank builds the scene; without petsc4py loaded, as from a test,
@@ -72,8 +72,8 @@ def build_scene(case, config):
         scene.info["geometry_warnings"] = list(scene.warnings)
         petsc = sys.modules.get("petsc4py.PETSc")
         if petsc is None or petsc.COMM_WORLD.getRank() == 0:
-            for w in scene.warnings:
-                print(w, file=sys.stderr, flush=True)
+            for warning in scene.warnings:
+                print(warning, file=sys.stderr, flush=True)
     return scene
 
 
@@ -101,15 +101,16 @@ def _fmt_eta(seconds):
     """A wall-clock duration as 1m05s / 42s (? when unknown)."""
     if not np.isfinite(seconds):
         return "?"
-    m, s = divmod(int(round(seconds)), 60)
-    return f"{m}m{s:02d}s" if m else f"{s}s"
+    minutes, rest = divmod(int(round(seconds)), 60)
+    return f"{minutes}m{rest:02d}s" if minutes else f"{rest}s"
 
 
 
 def run(case, config, output, summary_path=None, quiet=False, comm=None, restart=None,
         checkpoint_interval=None, retry_half_dt=0):
-    """Runs ``case`` with the resolved ``config`` (config.resolve); writes HDF5 to ``output`` and the summary JSON; returns
-    the summary dict. Raises ConfigError for bad input, PressureSolveError if a solve fails and
+    """Runs ``case`` with the resolved ``config`` (config.resolve); writes HDF5 to ``output``
+    and the summary JSON; returns the summary dict. Raises ConfigError for bad input,
+    PressureSolveError if a solve fails and
     SimulationError on a blow-up (the partial output is then kept as FILE.partial with status
     'failed'). Checkpoints go to FILE.checkpoint.h5 every ``checkpoint_interval`` seconds of
     simulated time (default t_end / 10; 0: none) and at the end; ``restart``: a checkpoint
@@ -174,12 +175,12 @@ class Run:
     def _meta(self):
         """The output's /meta entries (rank 0's provenance for all: git and /proc read once)."""
         scene, comm, solver = self.scene, self.comm, self.solver
-        petsc_opts = " ".join(f"-{k} {v}".strip() for k, v in user_options().items())
-        prov = self.decomp.bcast(provenance(ranks=comm.getSize(), petsc_options=petsc_opts)
-                                 if self.root else None)
-        meta = {"case": self.case.NAME, "version": __version__, "provenance": prov,
+        petsc_options = " ".join(f"-{k} {v}".strip() for k, v in user_options().items())
+        provenance_info = self.decomp.bcast(
+            provenance(ranks=comm.getSize(), petsc_options=petsc_options) if self.root else None)
+        meta = {"case": self.case.NAME, "version": __version__, "provenance": provenance_info,
                 "parameters": self.params, "numerics": dataclasses.asdict(scene.numerics),
-                "petsc_options": petsc_opts, "ranks": comm.getSize(), **self.counts,
+                "petsc_options": petsc_options, "ranks": comm.getSize(), **self.counts,
                 "dx": scene.dx, "rho0": scene.rho0, "gravity": list(scene.gravity),
                 "ksp_type": solver.ksp_type, "pc_type": solver.pc_type,
                 "time_scale": scene.time_scale, "t_end": scene.t_end,
@@ -192,7 +193,8 @@ class Run:
     def check_options(self):
         """Every PETSc option given must have been read by the first pressure solve (PC set-up
         included); one that was not is a typo or does not fit the chosen method."""
-        unused = [o for o in unused_options() if not o.startswith("-isph_fallback_")]
+        unused = [option for option in unused_options()
+                  if not option.startswith("-isph_fallback_")]
         if unused:
             raise ConfigError(
                 f"PETSc option(s) {' '.join(unused)} given but not read by any PETSc object in "
@@ -228,7 +230,7 @@ class Run:
     def start(self):
         """The initial pressure solve (or the restart's state); returns (t, step, next
         snapshot time)."""
-        scene, stepper = self.scene, self.stepper
+        stepper = self.stepper
         if self.resume is None:
             stats = stepper.initial_solve()
             t = time.perf_counter()
@@ -253,10 +255,10 @@ class Run:
         return self.resume.time, self.resume.step, self.resume.next_snapshot(
             self.snapshot_every)
 
-    def save_checkpoint(self, t_now, step, next_snap):
+    def save_checkpoint(self, t_now, step, next_snapshot):
         """The checkpoint of the state after step ``step`` (collective)."""
         t = time.perf_counter()
-        ckpt.save_run(self.checkpoint_file, self, t_now, step, next_snap)
+        ckpt.save_run(self.checkpoint_file, self, t_now, step, next_snapshot)
         self.writer.checkpoint = (self.checkpoint_file, t_now)   # named when a write fails
         self.timer.add("checkpoint", time.perf_counter() - t)
 
@@ -273,9 +275,9 @@ class Run:
             self.progress("stages per step: " + " -> ".join(stepper.stages), force=True)
         self.snapshot_every = scene.snapshot_every or (scene.t_end / 40.0 if scene.t_end > 0
                                                        else 0.0)
-        t_now, step, next_snap = self.start()
+        t_now, step, next_snapshot = self.start()
         interval = self.checkpoint_interval
-        next_chk = t_now + interval if interval > 0 else np.inf
+        next_checkpoint = t_now + interval if interval > 0 else np.inf
         loop0 = time.perf_counter()
         end = scene.t_end * (1.0 - 1e-12)
         while t_now < end:
@@ -285,49 +287,51 @@ class Run:
             self.time_control.check_collapse(step, t_now, dt, limit)
             t = time.perf_counter()
             umax = self.step_row(step, t_now, dt, stats, halvings)
-            snap = ((self.snapshot_every > 0 and t_now >= next_snap * (1.0 - 1e-9))
-                    or t_now >= end)
-            if snap:
+            snapshot_due = ((self.snapshot_every > 0
+                             and t_now >= next_snapshot * (1.0 - 1e-9)) or t_now >= end)
+            if snapshot_due:
                 self.writer.write_snapshot(step, t_now, stepper.particles,
                                            extra={"row_type": stepper.last_system.row_type})
-                while next_snap <= t_now * (1.0 + 1e-9):
-                    next_snap += self.snapshot_every if self.snapshot_every > 0 else np.inf
-            self.writer.flush(force=snap)
+                while next_snapshot <= t_now * (1.0 + 1e-9):
+                    next_snapshot += self.snapshot_every if self.snapshot_every > 0 else np.inf
+            self.writer.flush(force=snapshot_due)
             self.timer.add("output", time.perf_counter() - t)
-            if t_now >= next_chk * (1.0 - 1e-9) and t_now < end:
-                self.save_checkpoint(t_now, step, next_snap)
-                while next_chk <= t_now * (1.0 + 1e-9):
-                    next_chk += interval
+            if t_now >= next_checkpoint * (1.0 - 1e-9) and t_now < end:
+                self.save_checkpoint(t_now, step, next_snapshot)
+                while next_checkpoint <= t_now * (1.0 + 1e-9):
+                    next_checkpoint += interval
             elapsed = time.perf_counter() - loop0
             eta = elapsed / t_now * (scene.t_end - t_now) if t_now > 0 else np.inf
             self.progress(f"step {step}  t = {t_now:.4g} s ({t_now / scene.time_scale:.3f} t*)  "
                           f"dt = {dt:.3g} s ({limit})  ksp {stats.iterations} it  u_max "
                           f"{umax:.3g} m/s  ETA {_fmt_eta(eta)}", force=t_now >= end)
         if interval > 0 and step > 0:
-            self.save_checkpoint(t_now, step, next_snap)   # the end state: a later run goes on
+            # the end state: a later run goes on from it
+            self.save_checkpoint(t_now, step, next_snapshot)
 
     def step_row(self, step, t_now, dt, stats, halvings):
         """The step's row of /steps (every counter in every row, 0 where its stage did not
         run) and its solve into the record; warns about lost particles. Returns u_max [m/s]."""
         from .time_control import fluid_speed_max
         stepper, record, decomp = self.stepper, self.record, self.decomp
-        ps, fluid = stepper.particles, stepper.fluid
-        n_out = stepper.step_info.get("lost_particles", 0)
-        if n_out:
+        particles, fluid = stepper.particles, stepper.fluid
+        n_lost = stepper.step_info.get("lost_particles", 0)
+        if n_lost:
             if self.root and (record.lost == 0 or step - record.last_lost_warning >= 200):
-                print(f"warning: step {step}: {n_out} fluid particle(s) left the domain "
+                print(f"warning: step {step}: {n_lost} fluid particle(s) left the domain "
                       f"{tuple(round(v, 4) for v in self.scene.domain)} and were removed "
-                      f"({record.lost + n_out} so far; the volume probe shows the loss)",
+                      f"({record.lost + n_lost} so far; the volume probe shows the loss)",
                       file=sys.stderr)
                 record.last_lost_warning = step
-            record.lost += n_out
-        umax = fluid_speed_max(ps, fluid, decomp)
-        n_fs = int(np.count_nonzero(ps.free_surface[: ps.n_owned] & fluid[: ps.n_owned]))
+            record.lost += n_lost
+        umax = fluid_speed_max(particles, fluid, decomp)
+        owned = particles.n_owned
+        n_surface = int(np.count_nonzero(particles.free_surface[:owned] & fluid[:owned]))
         row = {"step": step, "time": t_now, "dt": dt, "u_max": umax,
-               "n_free_surface": int(decomp.allsum(n_fs)),
+               "n_free_surface": int(decomp.allsum(n_surface)),
                **{k: 0 for k in CORRECTION_COUNTERS},
                **system_counters(stepper.last_system, decomp), **stepper.step_info,
-               "lost_particles": n_out, "lost_particles_so_far": record.lost,
+               "lost_particles": n_lost, "lost_particles_so_far": record.lost,
                "krylov_failures": int(not stats.krylov_converged),
                "direct_fallbacks": int(stats.direct_fallback), "retries": halvings}
         record.step_rows.append(row)
@@ -339,9 +343,9 @@ class Run:
         """The case's metrics on the whole flow (rank 0, particles gathered by gid), the
         summary, the output sealed; returns the summary."""
         scene, decomp = self.scene, self.decomp
-        hist = {k: np.asarray(v) for k, v in self.record.history.items()}
+        history = {k: np.asarray(v) for k, v in self.record.history.items()}
         whole = decomp.gather_particles(self.stepper.particles)
-        metrics = scene.metrics(whole, hist) if scene.metrics and self.root else {}
+        metrics = scene.metrics(whole, history) if scene.metrics and self.root else {}
         metrics = decomp.bcast(metrics)
         summary = build_summary(self, metrics)
         summary["wall_time_s"] = round(time.perf_counter() - self.wall0, 6)

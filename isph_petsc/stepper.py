@@ -79,16 +79,17 @@ class Stepper:
         self.timer = timer
         # a serial run is one rank of the same code: its decomposition sends nothing
         self.decomp = decomp or Decomposition(None, 0.0)
-        ps = scene.particles if particles is None else particles
+        particles = scene.particles if particles is None else particles
         self.h = scene.numerics.h(scene.dx)
         self.kernel = KERNEL_IDS[scene.numerics.kernel]
         self.detector = make_detector(free_surface or scene.free_surface)
         self.g = np.asarray(scene.gravity, float)
         # the same on every rank (the stage list must be): from the scene's global counts
-        self.has_walls = bool(self.decomp.allmax(int(np.any(ps.kind == WALL))))
-        self.state = StepState(particles=ps, x_wall0=ps.x.copy() if x_wall0 is None else x_wall0)
+        self.has_walls = bool(self.decomp.allmax(int(np.any(particles.kind == WALL))))
+        self.state = StepState(particles=particles,
+                               x_wall0=particles.x.copy() if x_wall0 is None else x_wall0)
         self.masks()
-        self.runaway_box = self._runaway_box(ps)
+        self.runaway_box = self._runaway_box(particles)
         self._stale = set()
         self.stage_objects = stages_for(scene, self)
         self.causes = failure_causes(self.stage_objects)
@@ -134,7 +135,7 @@ class Stepper:
         """The positions [m] the current neighbour lists were built at."""
         return self.state.nbr_x
 
-    def _runaway_box(self, ps):
+    def _runaway_box(self, particles):
         """(xmin, xmax, ymin, ymax): the scene's domain (or the box of all its particles),
         widened by its own size on every side. A fluid particle outside it has moved further
         in one step than any flow of the scene can carry it: the step has blown up. Checked at
@@ -145,11 +146,11 @@ class Stepper:
         if self.scene.domain is not None:
             x0, x1, y0, y1 = (float(v) for v in self.scene.domain)
         else:
-            d = self.decomp
-            x0 = d.allmin(float(ps.x[:, 0].min()) if len(ps) else math.inf)
-            x1 = d.allmax(float(ps.x[:, 0].max()) if len(ps) else -math.inf)
-            y0 = d.allmin(float(ps.x[:, 1].min()) if len(ps) else math.inf)
-            y1 = d.allmax(float(ps.x[:, 1].max()) if len(ps) else -math.inf)
+            decomp, x = self.decomp, particles.x
+            x0 = decomp.allmin(float(x[:, 0].min()) if len(particles) else math.inf)
+            x1 = decomp.allmax(float(x[:, 0].max()) if len(particles) else -math.inf)
+            y0 = decomp.allmin(float(x[:, 1].min()) if len(particles) else math.inf)
+            y1 = decomp.allmax(float(x[:, 1].max()) if len(particles) else -math.inf)
         width = max(x1 - x0, y1 - y0, self.scene.dx)
         return (x0 - width, x1 + width, y0 - width, y1 + width)
 
@@ -157,29 +158,30 @@ class Stepper:
     def save_state(self):
         """Everything a step changes, so that the step can be taken again (one rank: a
         distributed step also moves particles between ranks)."""
-        st = self.state
-        ps = st.particles
-        return {"state": dataclasses.replace(st), "particles": ps.take(np.arange(len(ps))),
-                "rho_star": st.rho_star.copy(),
-                "laws": [group.warm_state() for _, group in st.wall_groups]}
+        state = self.state
+        particles = state.particles
+        return {"state": dataclasses.replace(state),
+                "particles": particles.take(np.arange(len(particles))),
+                "rho_star": state.rho_star.copy(),
+                "laws": [group.warm_state() for _, group in state.wall_groups]}
 
     def restore_state(self, saved):
         """Back to ``save_state``'s moment; ``saved`` stays valid for another restore. The
         fields a step replaces are restored by reference, the particles and rho* by copy."""
         kept = saved["state"]
-        saved_ps = saved["particles"]
+        saved_particles = saved["particles"]
         self.state = StepState(**{f: getattr(kept, f) for f in kept.__dataclass_fields__})
-        self.state.particles = saved_ps.take(np.arange(len(saved_ps)))
+        self.state.particles = saved_particles.take(np.arange(len(saved_particles)))
         self.masks()
         self.state.rho_star = saved["rho_star"].copy()
         self._stale = set()
         for (_, group), warm in zip(self.state.wall_groups, saved["laws"]):
             group.set_warm_state(warm)
 
-    def lists(self, ps, x=None):
+    def lists(self, particles, x=None):
         """Neighbour lists at x (default: the current positions), remembered with those
         positions (a checkpoint stores them, so a restarted step sees the same lists)."""
-        self.state.nbr_x = (ps.x if x is None else x).copy()
+        self.state.nbr_x = (particles.x if x is None else x).copy()
         return neighbour_csr(self.state.nbr_x, self.scene.numerics.stencil_radius(self.scene.dx))
 
     def resume(self, x_lists):
@@ -190,16 +192,17 @@ class Stepper:
 
     def masks(self):
         """Per-particle masks of the current local particle set (after a rebuild)."""
-        scene, st = self.scene, self.state
-        ps = st.particles
-        st.fluid = ps.kind == FLUID
-        faces = ps.face_normals
-        st.plain_walls = (ps.kind == WALL) & np.all(faces[:, 0] == faces[:, 1], axis=1)
-        st.rho_star = np.full(len(ps), scene.rho0)
+        scene, state = self.scene, self.state
+        particles = state.particles
+        state.fluid = particles.kind == FLUID
+        faces = particles.face_normals
+        state.plain_walls = (particles.kind == WALL) & np.all(faces[:, 0] == faces[:, 1], axis=1)
+        state.rho_star = np.full(len(particles), scene.rho0)
         # moving wall groups: (local particle mask, boundaries.WallGroup)
-        st.wall_groups = [(group.local_mask(ps, st.fluid), group) for group in scene.wall_groups]
+        state.wall_groups = [(group.local_mask(particles, state.fluid), group)
+                             for group in scene.wall_groups]
         if scene.sweep is not None:
-            st.sweepable = scene.sweep.local_mask(ps, st.fluid)
+            state.sweepable = scene.sweep.local_mask(particles, state.fluid)
 
     def redistribute(self, **arrays):
         """Migrates particles to their new owners and rebuilds the ghosts (collective; nothing
@@ -207,10 +210,10 @@ class Stepper:
         in the new local order."""
         if self.decomp.size == 1:
             return arrays
-        st = self.state
-        arrays["x_wall0"] = st.x_wall0
-        st.particles, moved = self.decomp.rebuild(st.particles, arrays)
-        st.x_wall0 = moved.pop("x_wall0")
+        state = self.state
+        arrays["x_wall0"] = state.x_wall0
+        state.particles, moved = self.decomp.rebuild(state.particles, arrays)
+        state.x_wall0 = moved.pop("x_wall0")
         self.masks()
         self._stale = set()            # every ghost is a fresh copy of its owner
         return moved
@@ -231,53 +234,54 @@ class Stepper:
     # ------------------------------------------------------------------ pieces
     def sweep(self):
         """The scene's sweeping corner (boundaries.SweepingCorner) on the current particles."""
-        st = self.state
-        self.scene.sweep.sweep(st.particles, st.sweepable, st.plain_walls, self.scene.dx)
+        state = self.state
+        self.scene.sweep.sweep(state.particles, state.sweepable, state.plain_walls, self.scene.dx)
 
     def sample_probes(self, time_now=0.0):
         """The scene's probes on the current state (collective), kept as probe_values."""
-        st = self.state
-        ctx = ProbeContext(st.particles, st.nbr, self.h, self.kernel, self.scene.dx, time_now,
-                           self.decomp)
-        st.probe_values = {k: float(f(ctx)) for k, f in self.scene.probes.items()}
+        state = self.state
+        context = ProbeContext(state.particles, state.nbr, self.h, self.kernel, self.scene.dx,
+                               time_now, self.decomp)
+        state.probe_values = {name: float(probe(context))
+                              for name, probe in self.scene.probes.items()}
 
     def drop_fluid_outside(self, box):
         """Removes fluid particles outside box = (xmin, xmax, ymin, ymax), e.g. spray thrown
         over a wall; returns how many over all ranks (the volume probe shows the loss)."""
-        st = self.state
-        ps = st.particles
-        x = ps.x
-        out = st.fluid & ((x[:, 0] < box[0]) | (x[:, 0] > box[1]) | (x[:, 1] < box[2]) |
-                          (x[:, 1] > box[3]))
+        state = self.state
+        particles = state.particles
+        x = particles.x
+        out = state.fluid & ((x[:, 0] < box[0]) | (x[:, 0] > box[1]) | (x[:, 1] < box[2]) |
+                             (x[:, 1] > box[3]))
         if self.decomp.size > 1:
             # owned particles only; the ghosts of removed ones go with the rebuild (collective)
-            out[ps.n_owned:] = False
+            out[particles.n_owned:] = False
             n = int(self.decomp.allsum(int(np.count_nonzero(out))))
             if n:
-                keep = np.flatnonzero(~out[: ps.n_owned])
-                st.particles = ps.take(keep)          # owned only: no ghosts left
-                st.x_wall0 = st.x_wall0[keep]
-                if st.last_system is not None:
-                    moved = self.redistribute(row_type=st.last_system.row_type[keep])
-                    st.last_system.row_type = moved["row_type"]
+                keep = np.flatnonzero(~out[: particles.n_owned])
+                state.particles = particles.take(keep)      # owned only: no ghosts left
+                state.x_wall0 = state.x_wall0[keep]
+                if state.last_system is not None:
+                    moved = self.redistribute(row_type=state.last_system.row_type[keep])
+                    state.last_system.row_type = moved["row_type"]
                 else:
                     self.redistribute()
-                st.nbr = self.lists(st.particles)
+                state.nbr = self.lists(state.particles)
             return n
         n = int(np.count_nonzero(out))
         if n:
             keep = np.flatnonzero(~out)
-            st.particles = ps = ps.take(keep)
-            st.fluid = ps.kind == FLUID
-            st.plain_walls = st.plain_walls[keep]
-            st.wall_groups = [(m[keep], law) for m, law in st.wall_groups]
-            st.x_wall0 = st.x_wall0[keep]
+            state.particles = particles = particles.take(keep)
+            state.fluid = particles.kind == FLUID
+            state.plain_walls = state.plain_walls[keep]
+            state.wall_groups = [(mask[keep], group) for mask, group in state.wall_groups]
+            state.x_wall0 = state.x_wall0[keep]
             if self.scene.sweep is not None:
-                st.sweepable = st.sweepable[keep]
-            st.rho_star = st.rho_star[keep]
-            st.nbr = self.lists(ps)
-            if st.last_system is not None:      # per-particle diagnostics follow the particles
-                st.last_system.row_type = st.last_system.row_type[keep]
+                state.sweepable = state.sweepable[keep]
+            state.rho_star = state.rho_star[keep]
+            state.nbr = self.lists(particles)
+            if state.last_system is not None:   # per-particle diagnostics follow the particles
+                state.last_system.row_type = state.last_system.row_type[keep]
         return n
 
     # ------------------------------------------------------------------ t = 0
@@ -285,16 +289,16 @@ class Stepper:
         """Pressure of the initial configuration at rest: u* = g dt, walls at rest, so the
         Neumann data are n.grad p = rho0 n.g, the divergence source vanishes and the density
         term is not used (gamma = 0): the hydrostatic field, whatever dt is."""
-        st = self.state
+        state = self.state
         t = time.perf_counter()
         if self.scene.sweep is not None:
             self.sweep()
             self.redistribute()         # swept dummies join their parent's rank
-        ps = st.particles
+        particles = state.particles
         step = Step(self, 1.0, 0, 0.0, where="at t = 0 ")
-        st.nbr = self.lists(ps)
+        state.nbr = self.lists(particles)
         t = step.timed("neighbours", t)
-        density_at(step, ps.x)
+        density_at(step, particles.x)
         step.timed("density", t)
         step.halo("rho_star")
         if self.detector.changes:
@@ -302,31 +306,31 @@ class Stepper:
             detect(step)
             step.timed("free_surface", t)
             step.halo("free_surface")
-        ustar = np.tile(self.g * step.dt, (len(ps), 1))
-        solve_pressure(step, ustar, np.zeros((len(ps), 2)), 0.0, st.rho_star)
+        ustar = np.tile(self.g * step.dt, (len(particles), 1))
+        solve_pressure(step, ustar, np.zeros((len(particles), 2)), 0.0, state.rho_star)
         step.halo("p", "free_surface")
         if self.scene.probes:
             t = time.perf_counter()
             self.sample_probes()
             step.timed("probes", t)
-        return st.last_stats
+        return state.last_stats
 
     # ------------------------------------------------------------------ one step
     def advance(self, dt, number, time_now):
         """One projection step from t = time_now to time_now + dt (collective): the scene's
         stages in order. Sets ``bad_stage``: the first failure this rank met, or None (the
         runner reduces it over the ranks)."""
-        st = self.state
-        ps = st.particles
-        st.bad_stage = None
+        state = self.state
+        particles = state.particles
+        state.bad_stage = None
         step = Step(self, dt, number, time_now,
                     where=f"at step {number}, t = {time_now + dt:.6g} s, ")
-        acc = np.zeros((len(ps), 2))
-        acc[:] = self.g
+        acceleration = np.zeros((len(particles), 2))
+        acceleration[:] = self.g
         if self.scene.body_force is not None:
             # a frame acceleration (tank frame of a moving tank), at mid-step
-            acc += np.asarray(self.scene.body_force(time_now + 0.5 * dt), float)
-        step.arrays.update(x_n=ps.x.copy(), u_n=ps.u.copy(), acc=acc)
+            acceleration += np.asarray(self.scene.body_force(time_now + 0.5 * dt), float)
+        step.arrays.update(x_n=particles.x.copy(), u_n=particles.u.copy(), acc=acceleration)
         for stage in self.stage_objects:
             self.refresh([n for n in stage.needs if n in self._stale], step)
             step.refreshed = set()
@@ -338,11 +342,11 @@ class Stepper:
             step.check(stage.name, stage.writes)
             step.info.update(stage.diagnostics(step))
             if stop:
-                return st.last_stats
+                return state.last_stats
         self.refresh([n for n in GHOST_FIELDS if n in self._stale], step)
         counts = step.counts
         if self.decomp.size > 1 and counts:     # the owned counts over the ranks, at once
             total = self.decomp.allsum(np.array(list(counts.values()), np.int64))
             counts = {k: int(v) for k, v in zip(counts, total)}
-        st.step_info = {**counts, **step.info}
-        return st.last_stats
+        state.step_info = {**counts, **step.info}
+        return state.last_stats

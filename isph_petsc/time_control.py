@@ -29,8 +29,8 @@ def fluid_speed_max(particles, fluid, decomp=None):
     """Largest speed [m/s] of the owned fluid particles over all ranks (0 without fluid)."""
     owned = fluid[: particles.n_owned]
     u = particles.u[: particles.n_owned][owned]
-    v = float(np.sqrt((u ** 2).sum(axis=1).max())) if owned.any() else 0.0
-    return float(decomp.allmax(v)) if decomp is not None else v
+    speed = float(np.sqrt((u ** 2).sum(axis=1).max())) if owned.any() else 0.0
+    return float(decomp.allmax(speed)) if decomp is not None else speed
 
 
 def time_step(scene, particles, fluid, decomp=None):
@@ -44,8 +44,8 @@ def time_step(scene, particles, fluid, decomp=None):
         limits["cfl"] = scene.courant * scene.dx / umax
     if scene.nu > 0:
         limits["viscous"] = 0.125 * scene.dx ** 2 / scene.nu
-    k = min(limits, key=limits.get)
-    return limits[k], k
+    limit = min(limits, key=limits.get)
+    return limits[limit], limit
 
 
 def check_finite(stepper, decomp, step, t_now, dt, limit, shifting):

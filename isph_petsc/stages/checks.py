@@ -1,7 +1,5 @@
 """The stages at the end of a step: the check that no particle was thrown out of the domain,
 the case's probes and the removal of fluid that left the domain."""
-import numpy as np
-
 from ..kernels.neighbours import count_outside
 from ..kernels.probes import fluid_components
 from ..parallel import Decomposition, largest_component
@@ -21,33 +19,35 @@ class DomainCheck(Stage):
                           "step"}
 
     def run(self, step):
-        ps, st = step.particles, step.state
-        if st.bad_stage is None and count_outside(ps.x, ps.kind, FLUID,
-                                                  *step.stepper.runaway_box):
-            st.bad_stage = "thrown"
+        particles, state = step.particles, step.state
+        if state.bad_stage is None and count_outside(particles.x, particles.kind, FLUID,
+                                                     *step.stepper.runaway_box):
+            state.bad_stage = "thrown"
 
 
 class ProbeContext:
-    """What probes may use at the end of a step: particles (owned first, then ghosts), lists,
-    h, kernel id, dx, the decomposition (reductions over ranks) and the main body of the flow
-    (computed once per step on first use; collective). ``owned`` masks this rank's particles:
+    """What probes may use at the end of a step: ``particles`` (owned first, then ghosts), the
+    neighbour lists ``nbr``, h [m], the kernel id, dx [m], the time [s], the decomposition
+    (reductions over ranks) and the main body of the flow ``body`` (computed once per step on
+    first use; collective). ``owned`` masks this rank's particles:
     a probe sums or maximises over them and reduces over the ranks, so that every rank returns
     the same value."""
 
-    def __init__(self, ps, nbr, h, kernel, dx, time=0.0, decomp=None):
-        self.ps, self.nbr, self.h, self.kernel, self.dx = ps, nbr, h, kernel, dx
+    def __init__(self, particles, nbr, h, kernel, dx, time=0.0, decomp=None):
+        self.particles, self.nbr, self.h, self.kernel, self.dx = particles, nbr, h, kernel, dx
         self.time = time
         self.decomp = decomp or Decomposition(None, 0.0)
-        self.owned = ps.owned_mask()
+        self.owned = particles.owned_mask()
         self._body = None
 
     @property
     def body(self):
         """Mask of the particles in the largest connected body of fluid (collective)."""
         if self._body is None:
-            fl = self.ps.kind == FLUID
-            root = fluid_components(self.ps.x, fl, self.nbr[0], self.nbr[1], 1.5 * self.dx)
-            self._body = largest_component(self.decomp, root, self.ps.gid, fl, self.owned)
+            particles = self.particles
+            fluid = particles.kind == FLUID
+            root = fluid_components(particles.x, fluid, self.nbr[0], self.nbr[1], 1.5 * self.dx)
+            self._body = largest_component(self.decomp, root, particles.gid, fluid, self.owned)
         return self._body
 
 

@@ -19,9 +19,10 @@ class WallGuard(Stage):
         return stepper.has_walls
 
     def run(self, step):
-        ps, st = step.particles, step.state
-        moved = wall_guard(ps.x, ps.u, ps.kind, ps.normal, step.arrays["wall_vel"], st.nbr[0],
-                           st.nbr[1], 0.5 * step.scene.dx, ps.n_owned)
+        particles, state = step.particles, step.state
+        moved = wall_guard(particles.x, particles.u, particles.kind, particles.normal,
+                           step.arrays["wall_vel"], state.nbr[0], state.nbr[1],
+                           0.5 * step.scene.dx, particles.n_owned)
         step.count("wall_guard_moves", moved)
 
 
@@ -39,17 +40,18 @@ class Shift(Stage):
         return scene.shifting > 0.0
 
     def run(self, step):
-        ps, st, stepper, scene = step.particles, step.state, step.stepper, step.scene
-        fluid = st.fluid
-        shift = np.zeros((len(ps), 2))
-        speed = np.sqrt((ps.u ** 2).sum(axis=1))
+        particles, state, stepper, scene = step.particles, step.state, step.stepper, step.scene
+        fluid = state.fluid
+        shift = np.zeros((len(particles), 2))
+        speed = np.sqrt((particles.u ** 2).sum(axis=1))
         step.count("shift_capped", shifting_displacement(
-            ps.x, ps.vol, ps.kind, speed, ps.free_surface, st.nbr[0], st.nbr[1], stepper.h,
-            stepper.kernel, scene.shifting, step.dt, scene.dx, 0.2 * scene.dx, shift,
-            ps.n_owned))
-        du = np.zeros((len(ps), 2))
+            particles.x, particles.vol, particles.kind, speed, particles.free_surface,
+            state.nbr[0], state.nbr[1], stepper.h, stepper.kernel, scene.shifting, step.dt,
+            scene.dx, 0.2 * scene.dx, shift, particles.n_owned))
+        du = np.zeros((len(particles), 2))
         step.count("shift_velocity_limited", velocity_change_of_shift(
-            ps.x, ps.vol, ps.u, shift, fluid, ps.kind, st.nbr[0], st.nbr[1], stepper.h,
-            stepper.kernel, MIN_CORRECTION_DET, du, ps.n_owned))
-        ps.u[fluid] += du[fluid]
-        ps.x[fluid] += shift[fluid]
+            particles.x, particles.vol, particles.u, shift, fluid, particles.kind, state.nbr[0],
+            state.nbr[1], stepper.h, stepper.kernel, MIN_CORRECTION_DET, du, particles.n_owned))
+
+        particles.u[fluid] += du[fluid]
+        particles.x[fluid] += shift[fluid]

@@ -25,18 +25,18 @@ class Density(Stage):
     likely_cause = "non-finite predicted positions or a particle with no volume"
 
     def run(self, step):
-        ps, st, arrays = step.particles, step.state, step.arrays
-        x_density = ps.x.copy()
-        solid = ~st.fluid
+        particles, state, arrays = step.particles, step.state, step.arrays
+        x_density = particles.x.copy()
+        solid = ~state.fluid
         x_density[solid] += step.dt * (arrays["ustar"][solid] - arrays["wall_vel"][solid])
         density_at(step, x_density)
 
 
 def density_at(step, x_density):
     """Summation density of the step's particles at ``x_density`` into the state's rho*."""
-    ps, st, stepper = step.particles, step.state, step.stepper
-    summation_density(x_density, ps.vol, step.scene.rho0, st.nbr[0], st.nbr[1], stepper.h,
-                      stepper.kernel, st.rho_star)
+    particles, state, stepper = step.particles, step.state, step.stepper
+    summation_density(x_density, particles.vol, step.scene.rho0, state.nbr[0], state.nbr[1],
+                      stepper.h, stepper.kernel, state.rho_star)
 
 
 class FreeSurface(Stage):
@@ -57,6 +57,7 @@ class FreeSurface(Stage):
 
 def detect(step):
     """Runs the scene's detector on the step's particles (their free_surface flags)."""
-    ps, st, stepper = step.particles, step.state, step.stepper
-    ps.free_surface[:] = stepper.detector(ps, st.nbr, st.rho_star, step.scene.rho0, stepper.h,
-                                          step.scene.numerics.kernel)
+    particles, state, stepper = step.particles, step.state, step.stepper
+    particles.free_surface[:] = stepper.detector(particles, state.nbr, state.rho_star,
+                                                 step.scene.rho0, stepper.h,
+                                                 step.scene.numerics.kernel)

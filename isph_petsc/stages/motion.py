@@ -21,11 +21,12 @@ class Viscosity(Stage):
         return scene.nu > 0.0
 
     def run(self, step):
-        ps, st = step.particles, step.state
-        fluid = st.fluid
-        visc = np.zeros((len(ps), 2))
-        viscous_acceleration(ps.x, ps.vol, ps.u, fluid, st.nbr[0], st.nbr[1], step.stepper.h,
-                             step.stepper.kernel, step.scene.nu, visc)
+        particles, state = step.particles, step.state
+        fluid = state.fluid
+        visc = np.zeros((len(particles), 2))
+        viscous_acceleration(particles.x, particles.vol, particles.u, fluid, state.nbr[0],
+                             state.nbr[1], step.stepper.h, step.stepper.kernel, step.scene.nu,
+                             visc)
         step.arrays["acc"][fluid] += visc[fluid]
         step.arrays["visc"] = visc
 
@@ -44,22 +45,22 @@ class Predict(Stage):
                            "had run away"}
 
     def run(self, step):
-        ps, st, arrays = step.particles, step.state, step.arrays
-        fluid = st.fluid
-        ustar = ps.u + step.dt * arrays["acc"]
-        dummy = ps.kind == DUMMY
-        ustar[dummy] = ustar[ps.parent[dummy]]
-        ps.x[fluid] = arrays["x_n"][fluid] + step.dt * ustar[fluid]
+        particles, state, arrays = step.particles, step.state, step.arrays
+        fluid = state.fluid
+        ustar = particles.u + step.dt * arrays["acc"]
+        dummy = particles.kind == DUMMY
+        ustar[dummy] = ustar[particles.parent[dummy]]
+        particles.x[fluid] = arrays["x_n"][fluid] + step.dt * ustar[fluid]
         arrays["ustar"] = ustar
         step.check(self.name, ("ustar",))
-        if st.bad_stage is None and count_outside(ps.x, ps.kind, FLUID,
+        if state.bad_stage is None and count_outside(particles.x, particles.kind, FLUID,
                                                   *step.stepper.runaway_box):
-            st.bad_stage = "runaway"
-        if step.decomp.allmax(int(st.bad_stage is not None)):
-            if st.bad_stage is None:
-                st.bad_stage = "elsewhere"
+            state.bad_stage = "runaway"
+        if step.decomp.allmax(int(state.bad_stage is not None)):
+            if state.bad_stage is None:
+                state.bad_stage = "elsewhere"
             return True
-        arrays["wall_vel"] = np.zeros((len(ps), 2))    # U^{n+1}; zero for fixed walls
+        arrays["wall_vel"] = np.zeros((len(particles), 2))    # U^{n+1}; zero for fixed walls
         return False
 
 
@@ -76,15 +77,15 @@ class MoveWalls(Stage):
         return bool(stepper.state.wall_groups)
 
     def run(self, step):
-        ps, st, arrays = step.particles, step.state, step.arrays
+        particles, state, arrays = step.particles, step.state, step.arrays
         t_next = step.time + step.dt
-        for mask, group in st.wall_groups:
-            group.place(ps, mask, st.x_wall0, t_next, arrays["wall_vel"])
+        for mask, group in state.wall_groups:
+            group.place(particles, mask, state.x_wall0, t_next, arrays["wall_vel"])
         if step.scene.sweep is not None:
             step.stepper.sweep()
-            dummy = ps.kind == DUMMY
+            dummy = particles.kind == DUMMY
             ustar = arrays["ustar"]
-            ustar[dummy] = ustar[ps.parent[dummy]]
+            ustar[dummy] = ustar[particles.parent[dummy]]
 
 
 class Redistribute(Stage):

@@ -28,34 +28,36 @@ class PressureSource(Stage):
     likely_cause = "a non-finite density or predicted velocity"
 
     def run(self, step):
-        ps, st, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
-        near = np.zeros(len(ps), bool)
-        near_surface(ps.x, ps.kind, ps.free_surface, st.nbr[0], st.nbr[1], 2.0 * stepper.h, near)
+        particles, state, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
+        near = np.zeros(len(particles), bool)
+        near_surface(particles.x, particles.kind, particles.free_surface, state.nbr[0],
+                     state.nbr[1], 2.0 * stepper.h, near)
         arrays["near"] = near
         step.halo("near")
-        arrays["rho_src"] = np.where(near, step.scene.rho0, st.rho_star)
+        arrays["rho_src"] = np.where(near, step.scene.rho0, state.rho_star)
         ustar = arrays["ustar"]
         if stepper.has_walls and step.scene.free_slip:
             ustar_src = np.empty_like(ustar)
-            free_slip_velocity(ps.x, st.plain_walls, ps.vol, ps.kind, ps.normal, ustar,
-                               st.nbr[0], st.nbr[1], stepper.h, stepper.kernel, ustar_src)
-            dummy = ps.kind == DUMMY
-            ustar_src[dummy] = ustar_src[ps.parent[dummy]]
+            free_slip_velocity(particles.x, state.plain_walls, particles.vol, particles.kind,
+                               particles.normal, ustar, state.nbr[0], state.nbr[1], stepper.h,
+                               stepper.kernel, ustar_src)
+            dummy = particles.kind == DUMMY
+            ustar_src[dummy] = ustar_src[particles.parent[dummy]]
             arrays["ustar_src"] = ustar_src
             step.halo("ustar_src")
         else:
             arrays["ustar_src"] = ustar
 
     def diagnostics(self, step):
-        ps, st, decomp = step.particles, step.state, step.decomp
+        particles, state, decomp = step.particles, step.state, step.decomp
         rho0 = step.scene.rho0
-        sel = st.fluid & ps.owned_mask() & ~step.arrays["near"]
-        f = st.rho_star[sel] / rho0 - 1.0
-        n_in = decomp.allsum(int(f.size))
-        squares = decomp.allsum(float(np.sum(f * f)))
+        complete = state.fluid & particles.owned_mask() & ~step.arrays["near"]
+        error = state.rho_star[complete] / rho0 - 1.0
+        n_in = decomp.allsum(int(error.size))
+        squares = decomp.allsum(float(np.sum(error * error)))
         return {"density_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
-                "density_error_max": float(decomp.allmax(float(np.abs(f).max())
-                                                         if f.size else 0.0))}
+                "density_error_max": float(decomp.allmax(float(np.abs(error).max())
+                                                         if error.size else 0.0))}
 
 
 class PressureSolve(Stage):
@@ -87,29 +89,29 @@ def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
     """Assembles and solves the pressure system of the step's particles; the pressures [Pa] go
     to the particles and the Dirichlet rows of the fluid become its free surface. The system
     and the solve's statistics are kept in the state (last_system, last_stats)."""
-    ps, st, stepper, scene = step.particles, step.state, step.stepper, step.scene
+    particles, state, stepper, scene = step.particles, step.state, step.stepper, step.scene
     t = time.perf_counter()
-    system = assemble_pressure_system(ps, st.nbr, scene.numerics, scene.dx, scene.rho0, ustar,
-                                      wall_vel, rho_src, step.dt, gamma=gamma,
+    system = assemble_pressure_system(particles, state.nbr, scene.numerics, scene.dx, scene.rho0,
+                                      ustar, wall_vel, rho_src, step.dt, gamma=gamma,
                                       low_order=low_order, decomp=step.decomp)
     t = step.timed("pressure_rows", t)
-    warm = st.last_system is not None or st.warm_start
-    x0 = ps.p[system.row_particle] if warm else None
+    warm = state.last_system is not None or state.warm_start
+    x0 = particles.p[system.row_particle] if warm else None
     solution, stats = stepper.solver.solve(system.indptr, system.cols, system.vals, system.rhs,
                                            system.row_start, system.n_global, x0=x0,
                                            where=step.where)
     stepper.timer.add("petsc_assembly", stats.setup_time_s)
     step.timed("ksp_solve", t + stats.setup_time_s)
-    ps.p[:] = pressure_of_particles(ps, system, solution)
+    particles.p[:] = pressure_of_particles(particles, system, solution)
     # fluid Dirichlet rows are the free surface, but not a particle pinned to make a block
     # without a Dirichlet row regular: in a sealed full tank it is inside the water, and
     # flagged as surface it would stay pinned under the fixed detector and bend the shifting
     # and the density term around it. (A lone droplet is such a block of one row: pinned at
     # p = 0 every step; the mixed detector flags it as a splash particle anyway.)
-    ps.free_surface[:] = ((system.row_type == rankine.DIRICHLET) & st.fluid
+    particles.free_surface[:] = ((system.row_type == rankine.DIRICHLET) & state.fluid
                           & ~system.pinned_mask)
-    st.last_system = system
-    st.last_stats = stats
+    state.last_system = system
+    state.last_stats = stats
 
 
 class Correct(Stage):
@@ -124,24 +126,26 @@ class Correct(Stage):
                     "of the fluid, or a collapsed pair) or a time step too large for the flow")
 
     def run(self, step):
-        ps, st, arrays, stepper, scene = (step.particles, step.state, step.arrays, step.stepper,
-                                          step.scene)
-        fluid, dt = st.fluid, step.dt
-        grad = np.zeros((len(ps), 2))
+        particles, state, arrays = step.particles, step.state, step.arrays
+        stepper, scene = step.stepper, step.scene
+        fluid, dt = state.fluid, step.dt
+        grad = np.zeros((len(particles), 2))
         uncorrected = np.zeros(1, np.int64)
-        p_grad = np.maximum(ps.p, 0.0) if scene.clamp_negative_pressure else ps.p
+        p_grad = np.maximum(particles.p, 0.0) if scene.clamp_negative_pressure else particles.p
         if scene.gradient == "mls":
-            fallback = np.zeros(len(ps), bool)
-            mls_gradient(ps.x, ps.vol, p_grad, fluid, st.nbr[0], st.nbr[1], stepper.h,
-                         stepper.kernel, grad, fallback)
+            fallback = np.zeros(len(particles), bool)
+            mls_gradient(particles.x, particles.vol, p_grad, fluid, state.nbr[0], state.nbr[1],
+                         stepper.h, stepper.kernel, grad, fallback)
             rows = fallback
         else:
             rows = fluid
         if rows.any():
-            corrected_gradient(ps.x, ps.vol, p_grad, rows, st.nbr[0], st.nbr[1], stepper.h,
-                               stepper.kernel, grad, uncorrected, ps.n_owned)
-        ps.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
-        ps.x[fluid] = arrays["x_n"][fluid] + 0.5 * dt * (arrays["u_n"][fluid] + ps.u[fluid])
-        for mask, _ in st.wall_groups:
-            ps.u[mask] = arrays["wall_vel"][mask]      # the walls' U^{n+1} is next step's U^n
+            corrected_gradient(particles.x, particles.vol, p_grad, rows, state.nbr[0],
+                               state.nbr[1], stepper.h, stepper.kernel, grad, uncorrected,
+                               particles.n_owned)
+        particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
+        particles.x[fluid] = (arrays["x_n"][fluid]
+                              + 0.5 * dt * (arrays["u_n"][fluid] + particles.u[fluid]))
+        for mask, _ in state.wall_groups:
+            particles.u[mask] = arrays["wall_vel"][mask]   # the walls' U^{n+1} is next step's U^n
         step.count("uncorrected_gradients", int(uncorrected[0]))

@@ -2,7 +2,7 @@
 figures against its references (data read through isph_petsc.refdata, never copied).
 
 Each module declares
-  metrics(particles, hist, **facts) -> {name: value}: the case's checks for the run summary.
+  metrics(particles, history, **facts) -> {name: value}: the case's checks for the run summary.
       The case's build binds the facts it knows (sizes, forcing, probe positions) with
       functools.partial and attaches the result as Scene.metrics, which the runner calls as
       f(particles, probe history) at the end of a run;

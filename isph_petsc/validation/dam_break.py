@@ -25,61 +25,63 @@ def front_comparison(T, Z, shift=FRONT_SHIFT, t_max=3.0):
     """Relative deviation of the simulated front Z(T - shift) from Martin & Moyce at every
     data point with T < t_max (Z = front / l, T = t sqrt(2g/l)): {T_data: rel. error}, or
     None without the data."""
-    d = refdata.load(refdata.MARTIN_MOYCE)
-    if d is None or len(T) < 2:
+    record = refdata.load(refdata.MARTIN_MOYCE)
+    if record is None or len(T) < 2:
         return None
-    Td, Zd = d[1][:, 0], d[1][:, 1]
-    sel = (Td < t_max) & (Td - shift <= T[-1])
-    return {float(a): float(np.interp(a - shift, T, Z) / b - 1.0) for a, b in zip(Td[sel], Zd[sel])}
+    T_data, Z_data = record[1][:, 0], record[1][:, 1]
+    compared = (T_data < t_max) & (T_data - shift <= T[-1])
+    return {float(a): float(np.interp(a - shift, T, Z) / b - 1.0)
+            for a, b in zip(T_data[compared], Z_data[compared])}
 
 
-def _front_metrics(t, hist, l, g):
+def _front_metrics(t, history, l, g):
     """Preset a: the front Z = front / l and the residual column H / l at T = 1, 2, 3 and the
     front's deviation from Martin & Moyce (front_comparison), also for shifts 0.1 ... 0.2."""
     T = t * math.sqrt(2 * g / l)
-    Z = hist["front"] / l
-    cmp = front_comparison(T, Z)
+    Z = history["front"] / l
+    comparison = front_comparison(T, Z)
     out = {"front_Z_at_T": {f"{x:g}": float(np.interp(x, T, Z)) for x in (1.0, 2.0, 3.0)
                             if x <= T[-1]},
-           "column_H_at_T": {f"{x:g}": float(np.interp(x, T, hist["column_height"] / l))
+           "column_H_at_T": {f"{x:g}": float(np.interp(x, T, history["column_height"] / l))
                              for x in (1.0, 2.0, 3.0) if x <= T[-1]}}
-    if cmp:
+    if comparison:
         out["front_shift_T"] = FRONT_SHIFT
-        out["front_error_rel"] = cmp
-        out["front_error_max_rel"] = float(max(abs(v) for v in cmp.values()))
+        out["front_error_rel"] = comparison
+        out["front_error_max_rel"] = float(max(abs(v) for v in comparison.values()))
         # sensitivity to the stated shift over the customary range 0.1-0.2
         out["front_error_max_rel_by_shift"] = {
-            f"{sh:g}": float(max(abs(v) for v in front_comparison(T, Z, shift=sh).values()))
-            for sh in (0.1, 0.15, 0.2)}
+            f"{shift_T:g}": float(max(abs(v) for v in
+                                      front_comparison(T, Z, shift=shift_T).values()))
+            for shift_T in (0.1, 0.15, 0.2)}
     return out
 
 
-def metrics(particles, hist, *, preset, l, h, rho0, g):
+def metrics(particles, history, *, preset, l, h, rho0, g):
     """The run's checks from the probe history (the particles are not read): the volume change;
     preset a the front against Martin & Moyce; p1 / (rho g h) (column height h [m], width l
     [m], rho0 [kg/m^3], g [m/s^2]): its impact time in t sqrt(g/h), its mean over PLATEAU and
     its maximum; preset b the same of the Buchner record and the differences."""
-    t = hist["time"]
-    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
+    t = history["time"]
+    out = {"volume_change_rel": float(history["volume"][-1] / history["volume"][0] - 1.0)
            if len(t) else 0.0}
     if len(t) < 2:
         return out
     if preset == "a":
-        out.update(_front_metrics(t, hist, l, g))
-    ts = t / math.sqrt(h / g)
-    p = hist["p1"] / (rho0 * g * h)
-    out["p1_impact_t_star"] = impact_time(ts, p)
-    win = (ts >= PLATEAU[0]) & (ts <= PLATEAU[1])
-    if win.any():
-        out["p1_plateau_mean"] = float(p[win].mean())
+        out.update(_front_metrics(t, history, l, g))
+    t_star = t / math.sqrt(h / g)
+    p = history["p1"] / (rho0 * g * h)
+    out["p1_impact_t_star"] = impact_time(t_star, p)
+    window = (t_star >= PLATEAU[0]) & (t_star <= PLATEAU[1])
+    if window.any():
+        out["p1_plateau_mean"] = float(p[window].mean())
     out["p1_max"] = float(p.max())
-    d = refdata.load(refdata.BUCHNER)
-    if preset == "b" and d is not None:
-        td, pd = d[1][:, 0], d[1][:, 1]
-        out["record_impact_t_star"] = impact_time(td, pd)
+    record = refdata.load(refdata.BUCHNER)
+    if preset == "b" and record is not None:
+        t_record, p_record = record[1][:, 0], record[1][:, 1]
+        out["record_impact_t_star"] = impact_time(t_record, p_record)
         out["impact_time_diff"] = out["p1_impact_t_star"] - out["record_impact_t_star"]
-        dw = (td >= PLATEAU[0]) & (td <= PLATEAU[1])
-        out["record_plateau_mean"] = float(pd[dw].mean())
+        record_window = (t_record >= PLATEAU[0]) & (t_record <= PLATEAU[1])
+        out["record_plateau_mean"] = float(p_record[record_window].mean())
         if "p1_plateau_mean" in out:
             out["plateau_diff_rel"] = out["p1_plateau_mean"] / out["record_plateau_mean"] - 1.0
     return out
@@ -92,26 +94,27 @@ def wall_pressure_figure(run):
         return []
     info, rho0, g = run.info, run.rho0, run.g
     h = float(info["h"])
-    pr = run.probes
-    ts = run.time / np.sqrt(h / g)
+    probes = run.probes
+    t_star = run.time / np.sqrt(h / g)
     preset = info.get("preset")
     fig, ax = run.plt.subplots(figsize=(7.5, 3.8))
-    for k in pr:
+    for k in probes:
         if k in ("time", "front", "column_height", "volume"):
             continue
-        pk = pr[k][...] / (rho0 * g * h)
-        ax.plot(ts, pk, lw=0.6, alpha=0.6, label=f"ISPH_R {k}")
-        if ts.size > 10:
+        p_probe = probes[k][...] / (rho0 * g * h)
+        ax.plot(t_star, p_probe, lw=0.6, alpha=0.6, label=f"ISPH_R {k}")
+        if t_star.size > 10:
             # the same running mean over 0.1 in t sqrt(g/h) one would apply to the record
-            w = max(1, int(round(PRESSURE_SMOOTH / max(np.median(np.diff(ts)), 1e-12))))
-            ax.plot(ts, np.convolve(pk, np.ones(w) / w, mode="same"), lw=1.4,
-                    label=f"{k}, running mean over 0.1")
-    d = refdata.load(refdata.BUCHNER)
-    if d is not None and preset == "b":
-        ax.plot(d[1][:, 0], d[1][:, 1], "ko", ms=3, mfc="none", label="Buchner (2002) record")
+            n_mean = max(1, int(round(PRESSURE_SMOOTH / max(np.median(np.diff(t_star)), 1e-12))))
+            ax.plot(t_star, np.convolve(p_probe, np.ones(n_mean) / n_mean, mode="same"),
+                    lw=1.4, label=f"{k}, running mean over 0.1")
+    record = refdata.load(refdata.BUCHNER)
+    if record is not None and preset == "b":
+        ax.plot(record[1][:, 0], record[1][:, 1], "ko", ms=3, mfc="none",
+                label="Buchner (2002) record")
     ax.set_xlabel("t sqrt(g/h)")
     ax.set_ylabel("p / (rho g h)")
-    ax.set_xlim(0, max(ts.max(), 1e-9))
+    ax.set_xlim(0, max(t_star.max(), 1e-9))
     ax.axvspan(*PLATEAU, color="0.92", zorder=-1, label="plateau window")
     ax.legend(fontsize=8)
     ax.set_title(f"dam break ({preset}): wall pressure, {info.get('resolution', '')}")
@@ -126,22 +129,23 @@ def front_figure(run):
         return []
     info, g = run.info, run.g
     l = float(info["l"])
-    pr = run.probes
+    probes = run.probes
     preset = info.get("preset")
     T = run.time * np.sqrt(2 * g / l)
     fig, ax = run.plt.subplots(1, 2, figsize=(10, 3.8))
-    ax[0].plot(T, pr["front"][...] / l, "b-", lw=1.2, label="ISPH_R front")
-    d = refdata.load(refdata.MARTIN_MOYCE)
-    if d is not None and preset == "a":
+    ax[0].plot(T, probes["front"][...] / l, "b-", lw=1.2, label="ISPH_R front")
+    record = refdata.load(refdata.MARTIN_MOYCE)
+    if record is not None and preset == "a":
         shift = float(info.get("front_shift_T", 0.0))
-        ax[0].plot(T + shift, pr["front"][...] / l, "c--", lw=1,
+        ax[0].plot(T + shift, probes["front"][...] / l, "c--", lw=1,
                    label=f"ISPH_R shifted by {shift:g} in T")
-        ax[0].plot(d[1][:, 0], d[1][:, 1], "ko", ms=4, mfc="none", label="Martin & Moyce (1952)")
+        ax[0].plot(record[1][:, 0], record[1][:, 1], "ko", ms=4, mfc="none",
+                   label="Martin & Moyce (1952)")
         ax[0].set_xlim(0, max(T.max() + shift, 3.5))
-        ax[0].set_ylim(0, 1.3 * float(np.nanmax(pr["front"][...] / l)))
+        ax[0].set_ylim(0, 1.3 * float(np.nanmax(probes["front"][...] / l)))
     ax[0].set_xlabel("T = t sqrt(2g/l)")
     ax[0].set_ylabel("Z = x / l")
-    ax[1].plot(T, pr["column_height"][...] / l, "b-", lw=1.2, label="ISPH_R residual column")
+    ax[1].plot(T, probes["column_height"][...] / l, "b-", lw=1.2, label="ISPH_R residual column")
     ax[1].set_xlabel("T = t sqrt(2g/l)")
     ax[1].set_ylabel("H / l")
     for a in ax:

@@ -16,21 +16,22 @@ RESAMPLE_DT = 0.002          # [s] common grid of the model and the record for t
 ACCEPT = 0.10                # issue 4: amplitude and phase within 10 %
 
 
-def metrics(particles, hist, *, preset, length, depth, a0, period, direction_x, gauge_x, rho0, g):
+def metrics(particles, history, *, preset, length, depth, a0, period, direction_x, gauge_x, rho0,
+            g):
     """The run's checks from the probe history (the particles are not read), for a tank
     ``length`` [m] filled ``depth`` [m] deep swaying as X = direction_x a0 (1 - cos 2 pi t /
     period) (a0 [m], period [s]): the maximum of p1 / (rho0 g depth) and the volume change;
     seed preset the impact periodicity of p1 (impact_periodicity); preset faltinsen the gauge
     eta (gauge_x [m] from the left wall) against the record (faltinsen_comparison) and linear
     theory (linear_reference). rho0 [kg/m^3], g [m/s^2]."""
-    t, p = hist["time"], hist["p1"] / (rho0 * g * depth)
+    t, p = history["time"], history["p1"] / (rho0 * g * depth)
     out = {"p1_max_over_rho_g_d": float(np.max(p)) if len(p) else 0.0,
-           "volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)}
+           "volume_change_rel": float(history["volume"][-1] / history["volume"][0] - 1.0)}
     if preset != "faltinsen":   # its p1 (0.83 rho g d at rest) never dries: no impacts to time
         out.update(impact_periodicity(t, p, period))
     else:
-        out.update(faltinsen_comparison(t, hist["eta"], hist["volume"], period))
-        out.update(linear_reference(out, t, hist["eta"], length, depth, a0, period, direction_x,
+        out.update(faltinsen_comparison(t, history["eta"], history["volume"], period))
+        out.update(linear_reference(out, t, history["eta"], length, depth, a0, period, direction_x,
                                     g, gauge_x))
     return out
 
@@ -49,44 +50,44 @@ def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
     (below level/5 for at least T0/4): the wall impacts. The intervals after the first
     (start-up) one are compared with the forcing period T0 [s]."""
     t = np.asarray(t, float)
-    ps = smoothed(t, p)
+    p_smooth = smoothed(t, p)
     out = {}
     if t.size < 10:
         return out
     onsets, dry_since = [], None
     for k in range(t.size):
-        if ps[k] < 0.2 * level:
+        if p_smooth[k] < 0.2 * level:
             dry_since = t[k] if dry_since is None else dry_since
-        elif ps[k] >= level and dry_since is not None:
+        elif p_smooth[k] >= level and dry_since is not None:
             if t[k] - dry_since >= 0.25 * T0:
                 onsets.append(float(t[k]))
             dry_since = None
     out["p1_impact_times"] = onsets
     if len(onsets) >= 3:
-        iv = np.diff(onsets[1:])
+        intervals = np.diff(onsets[1:])
         out["p1_impact_intervals"] = [float(v) for v in np.diff(onsets)]
-        out["p1_impact_interval_mean"] = float(iv.mean())
-        out["p1_impact_interval_rel_err"] = float(iv.mean() / T0 - 1.0)
-        out["p1_impact_interval_max_rel_err"] = float(np.max(np.abs(iv / T0 - 1.0)))
-    out["p1_smoothed_max"] = float(ps.max())
+        out["p1_impact_interval_mean"] = float(intervals.mean())
+        out["p1_impact_interval_rel_err"] = float(intervals.mean() / T0 - 1.0)
+        out["p1_impact_interval_max_rel_err"] = float(np.max(np.abs(intervals / T0 - 1.0)))
+    out["p1_smoothed_max"] = float(p_smooth.max())
     return out
 
 
-def _lag(tg, ed, tm, eta_m, lags):
+def _lag(t_grid, eta_data, t_model, eta_model, lags):
     """The lag (from ``lags``) that maximises the normalised cross-correlation
-    C = sum a b / sqrt(sum a^2 sum b^2) of the model shifted by it, a = eta_m(t + lag), with
-    the record b = ed on the grid tg, and that C. Only the grid points where t + lag lies
-    inside the model's record count."""
+    C = sum a b / sqrt(sum a^2 sum b^2) of the model (eta_model at times t_model) shifted by
+    it, a = eta_model(t + lag), with the record b = eta_data on the grid t_grid, and that C.
+    Only the grid points where t + lag lies inside the model's record count."""
     best = (math.nan, -math.inf)
     for lag in lags:
-        s = (tg + lag >= tm[0]) & (tg + lag <= tm[-1])
-        if np.count_nonzero(s) < 10:
+        inside = (t_grid + lag >= t_model[0]) & (t_grid + lag <= t_model[-1])
+        if np.count_nonzero(inside) < 10:
             continue
-        a, b = np.interp(tg[s] + lag, tm, eta_m), ed[s]
-        den = math.sqrt(float(np.dot(a, a) * np.dot(b, b)))
-        c = float(np.dot(a, b)) / den if den > 0 else -math.inf
-        if c > best[1]:
-            best = (float(lag), c)
+        a, b = np.interp(t_grid[inside] + lag, t_model, eta_model), eta_data[inside]
+        norm = math.sqrt(float(np.dot(a, a) * np.dot(b, b)))
+        correlation = float(np.dot(a, b)) / norm if norm > 0 else -math.inf
+        if correlation > best[1]:
+            best = (float(lag), correlation)
     return best
 
 
@@ -113,21 +114,21 @@ def linear_elevation(t, x, length, depth, a0, T0, direction_x, g=9.81, modes=60)
     return eta
 
 
-def linear_reference(m, t, eta, length, depth, a0, T0, direction_x, g, gauge_x):
+def linear_reference(comparison, t, eta, length, depth, a0, T0, direction_x, g, gauge_x):
     """Linear theory (linear_elevation at the gauge, gauge_x [m] from the left wall) over the
     span the Faltinsen comparison used (m["eta_compared_span_s"]): its rms [m] against the
     record's and the model's, and its correlation with the model."""
-    if "eta_compared_span_s" not in m:
+    if "eta_compared_span_s" not in comparison:
         return {}
-    t0, t1 = m["eta_compared_span_s"]
-    tg = np.arange(t0, t1, RESAMPLE_DT)
-    lin = linear_elevation(tg, gauge_x, length, depth, a0, T0, direction_x, g)
-    rms_lin = float(np.sqrt(np.mean(lin * lin)))
-    gm = np.interp(tg, np.asarray(t, float), np.asarray(eta, float))
+    t0, t1 = comparison["eta_compared_span_s"]
+    t_grid = np.arange(t0, t1, RESAMPLE_DT)
+    eta_linear = linear_elevation(t_grid, gauge_x, length, depth, a0, T0, direction_x, g)
+    rms_lin = float(np.sqrt(np.mean(eta_linear * eta_linear)))
+    eta_on_grid = np.interp(t_grid, np.asarray(t, float), np.asarray(eta, float))
     return {"eta_rms_linear_m": rms_lin,
-            "eta_rms_ratio_linear_over_data": rms_lin / m["eta_rms_data_m"],
-            "eta_rms_ratio_model_over_linear": m["eta_rms_model_m"] / rms_lin,
-            "eta_correlation_model_linear": float(np.corrcoef(gm, lin)[0, 1])}
+            "eta_rms_ratio_linear_over_data": rms_lin / comparison["eta_rms_data_m"],
+            "eta_rms_ratio_model_over_linear": comparison["eta_rms_model_m"] / rms_lin,
+            "eta_correlation_model_linear": float(np.corrcoef(eta_on_grid, eta_linear)[0, 1])}
 
 
 def faltinsen_comparison(t, eta, volume, T0):
@@ -160,10 +161,10 @@ def faltinsen_metrics(t, eta, T0):
     and acceptance: |eta_rms_ratio - 1| and |eta_phase_lag_T| below ACCEPT."""
     t, eta = np.asarray(t, float), np.asarray(eta, float)
     out = {"eta_at_t0": float(eta[0]) if len(eta) else math.nan}
-    d = refdata.load(refdata.FALTINSEN)
-    if d is None or len(t) < 10:
+    record = refdata.load(refdata.FALTINSEN)
+    if record is None or len(t) < 10:
         return out
-    td, ed = d[1][:, 0], d[1][:, 1]
+    t_data, eta_data = record[1][:, 0], record[1][:, 1]
     bad = np.flatnonzero(~np.isfinite(eta))
     if bad.size:                       # a dry gauge or a blown-up run: the finite part only
         out["eta_nonfinite_samples"] = int(bad.size)
@@ -171,34 +172,34 @@ def faltinsen_metrics(t, eta, T0):
         t, eta = t[: bad[0]], eta[: bad[0]]
         if len(t) < 10:
             return out
-    t1 = min(td[-1], t[-1])
-    if t1 - td[0] < T0:
+    t1 = min(t_data[-1], t[-1])
+    if t1 - t_data[0] < T0:
         return out
-    tg = np.arange(td[0], t1, RESAMPLE_DT)
-    gm, gd = np.interp(tg, t, eta), np.interp(tg, td, ed)
+    t_grid = np.arange(t_data[0], t1, RESAMPLE_DT)
+    eta_model_grid, eta_data_grid = np.interp(t_grid, t, eta), np.interp(t_grid, t_data, eta_data)
     rms = lambda a: float(np.sqrt(np.mean(a * a)))
-    out["eta_compared_span_s"] = [float(tg[0]), float(tg[-1])]
-    out["eta_rms_model_m"], out["eta_rms_data_m"] = rms(gm), rms(gd)
-    out["eta_rms_ratio"] = rms(gm) / rms(gd)
-    out["eta_mean_offset"] = float(np.mean(gm - gd))
-    ratios, lags_k = [], []
+    out["eta_compared_span_s"] = [float(t_grid[0]), float(t_grid[-1])]
+    out["eta_rms_model_m"], out["eta_rms_data_m"] = rms(eta_model_grid), rms(eta_data_grid)
+    out["eta_rms_ratio"] = rms(eta_model_grid) / rms(eta_data_grid)
+    out["eta_mean_offset"] = float(np.mean(eta_model_grid - eta_data_grid))
+    ratios, lags_per_period = [], []
     step = RESAMPLE_DT
     lags = np.arange(-0.5 * T0, 0.5 * T0 + 0.5 * step, step)
     for k in range(int(t1 / T0)):
-        w = (tg >= k * T0) & (tg < (k + 1) * T0)
-        if np.count_nonzero(w) < 10:
+        window = (t_grid >= k * T0) & (t_grid < (k + 1) * T0)
+        if np.count_nonzero(window) < 10:
             continue
-        ratios.append(float(np.ptp(gm[w]) / np.ptp(gd[w])))
-        lags_k.append(_lag(tg[w], gd[w], t, eta, lags)[0] / T0)
+        ratios.append(float(np.ptp(eta_model_grid[window]) / np.ptp(eta_data_grid[window])))
+        lags_per_period.append(_lag(t_grid[window], eta_data_grid[window], t, eta, lags)[0] / T0)
     if ratios:
-        r = np.array(ratios)
+        ratio_array = np.array(ratios)
         out["eta_range_ratio_per_period"] = ratios
-        out["eta_range_ratio_mean"] = float(r.mean())
-        out["eta_range_ratio_max_dev"] = float(np.max(np.abs(r - 1.0)))
-        out["eta_phase_lag_T_per_period"] = lags_k
-    lag, c = _lag(tg, gd, t, eta, lags)
+        out["eta_range_ratio_mean"] = float(ratio_array.mean())
+        out["eta_range_ratio_max_dev"] = float(np.max(np.abs(ratio_array - 1.0)))
+        out["eta_phase_lag_T_per_period"] = lags_per_period
+    lag, correlation = _lag(t_grid, eta_data_grid, t, eta, lags)
     out["eta_phase_lag_T"] = lag / T0
-    out["eta_correlation"] = c
+    out["eta_correlation"] = correlation
     out["eta_acceptance"] = {
         "amplitude_rms_within_10pct": bool(abs(out["eta_rms_ratio"] - 1.0) < ACCEPT),
         "phase_within_10pct_T": bool(abs(lag / T0) < ACCEPT)}
@@ -231,32 +232,33 @@ def _p1_panel(ax, run):
 def _eta_panel(ax, run):
     """The gauge's eta [m] against t [s] with the Faltinsen record, the comparison's figures
     (faltinsen_comparison) and linear theory (linear_elevation), grey lines at the periods."""
-    info, pr, t = run.info, run.probes, run.time
+    info, probes, t = run.info, run.probes, run.time
     d, T0 = float(info["depth"]), float(info["period"])
-    eta = pr["eta"][...]
-    x_g = float(info["probe_eta"][0])
-    ax.plot(t, eta, "b-", lw=1.0, label=f"ISPH_R eta, {x_g:g} m from the left wall")
-    ref = refdata.load(refdata.FALTINSEN)
-    if ref is not None:
-        ax.plot(ref[1][:, 0], ref[1][:, 1], "ko", ms=3, mfc="none",
+    eta = probes["eta"][...]
+    x_gauge = float(info["probe_eta"][0])
+    ax.plot(t, eta, "b-", lw=1.0, label=f"ISPH_R eta, {x_gauge:g} m from the left wall")
+    record = refdata.load(refdata.FALTINSEN)
+    if record is not None:
+        ax.plot(record[1][:, 0], record[1][:, 1], "ko", ms=3, mfc="none",
                 label="Faltinsen et al. (2000), digitised")
-        m = faltinsen_comparison(t, eta, pr["volume"][...], T0)
-        if "eta_compared_until_first_loss_s" in m:
-            ax.axvline(m["eta_compared_until_first_loss_s"], color="r", ls=":", lw=1.2,
+        comparison = faltinsen_comparison(t, eta, probes["volume"][...], T0)
+        if "eta_compared_until_first_loss_s" in comparison:
+            ax.axvline(comparison["eta_compared_until_first_loss_s"], color="r", ls=":", lw=1.2,
                        label="first fluid particle lost (comparison ends)")
-        if "eta_rms_ratio" in m:
-            ax.set_title(f"rms ratio {m['eta_rms_ratio']:.3f}, range ratio per period "
-                         f"(mean) {m['eta_range_ratio_mean']:.3f}, lag "
-                         f"{m['eta_phase_lag_T']:+.3f} T0, correlation "
-                         f"{m['eta_correlation']:.3f} (over {m['eta_compared_span_s'][0]:.2f}"
-                         f" - {m['eta_compared_span_s'][1]:.2f} s)", fontsize=9)
-        tl = np.linspace(0.0, t[-1], 2000)
-        ax.plot(tl, linear_elevation(tl, x_g, info["length"], d, info["a0"], T0,
-                                     info["direction"][0], run.g), color="0.45", ls="--",
-                lw=0.9, label="linear potential theory (undamped)")
-        lim = 1.5 * np.abs(ref[1][:, 1]).max()
-        if np.nanmax(np.abs(eta)) > lim:
-            ax.set_ylim(-lim, lim)
+        if "eta_rms_ratio" in comparison:
+            span = comparison["eta_compared_span_s"]
+            ax.set_title(f"rms ratio {comparison['eta_rms_ratio']:.3f}, range ratio per period "
+                         f"(mean) {comparison['eta_range_ratio_mean']:.3f}, lag "
+                         f"{comparison['eta_phase_lag_T']:+.3f} T0, correlation "
+                         f"{comparison['eta_correlation']:.3f} (over {span[0]:.2f}"
+                         f" - {span[1]:.2f} s)", fontsize=9)
+        t_linear = np.linspace(0.0, t[-1], 2000)
+        ax.plot(t_linear, linear_elevation(t_linear, x_gauge, info["length"], d, info["a0"], T0,
+                                           info["direction"][0], run.g), color="0.45",
+                ls="--", lw=0.9, label="linear potential theory (undamped)")
+        limit = 1.5 * np.abs(record[1][:, 1]).max()
+        if np.nanmax(np.abs(eta)) > limit:
+            ax.set_ylim(-limit, limit)
     for k in range(1, int(t[-1] / T0) + 1):
         ax.axvline(k * T0, color="0.85", lw=0.8, zorder=-1)
     ax.axhline(0.0, color="0.5", lw=0.8)

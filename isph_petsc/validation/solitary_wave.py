@@ -18,8 +18,8 @@ def sech2_fit(t, eta):
     """Least-squares fit eta ~ A sech^2(K (t - t0)) over the samples above 10 % of the peak
     around the peak: (A [eta's unit], K [1/t's unit], t0 [t's unit], rms residual), or None
     with too few samples."""
-    ok = np.isfinite(eta)
-    t, eta = t[ok], eta[ok]
+    finite = np.isfinite(eta)
+    t, eta = t[finite], eta[finite]
     if t.size < 8:
         return None
     k0 = int(np.argmax(eta))
@@ -32,148 +32,150 @@ def sech2_fit(t, eta):
     hi = k0
     while hi < eta.size - 1 and eta[hi + 1] > 0.1 * A0:
         hi += 1
-    tt, ee = t[lo:hi + 1], eta[lo:hi + 1]
-    if tt.size < 6:
+    t_fit, eta_fit = t[lo:hi + 1], eta[lo:hi + 1]
+    if t_fit.size < 6:
         return None
     from scipy.optimize import curve_fit
-    half = tt[ee > 0.5 * A0]
+    half = t_fit[eta_fit > 0.5 * A0]
     K0 = 1.76 / max(half[-1] - half[0], 1e-9) if half.size > 1 else 1.0
-    f = lambda x, A, K, t0: A / np.cosh(K * (x - t0)) ** 2
+    model = lambda x, A, K, t0: A / np.cosh(K * (x - t0)) ** 2
     try:
-        (A, K, t0), _ = curve_fit(f, tt, ee, p0=(A0, K0, t[k0]), maxfev=5000)
+        (A, K, t0), _ = curve_fit(model, t_fit, eta_fit, p0=(A0, K0, t[k0]), maxfev=5000)
     except RuntimeError:
         return None
-    res = float(np.sqrt(np.mean((f(tt, A, K, t0) - ee) ** 2)))
-    return float(A), float(abs(K)), float(t0), res
+    residual = float(np.sqrt(np.mean((model(t_fit, A, K, t0) - eta_fit) ** 2)))
+    return float(A), float(abs(K)), float(t0), residual
 
 
-def _gauge_metrics(t, eta, xg, a, law, toe):
+def _gauge_metrics(t, eta, x_gauge, a, law, toe):
     """One gauge at xg [m] (eta [m] at times t [s]): its peak eta / a, the peak's time and
     Goring's [s]; on the flat bed (xg < toe) over the incident wave only, with a sech^2 fit
     (amplitude / a, K / (k c), rms residual / a). None when it has no finite sample."""
     # the incident wave only: until 3/(k c) after Goring's crest would pass (sech^2(3) = 0.01),
     # before the wave reflected from the beach comes back
-    if xg < toe:
-        win = t <= (xg + law.lam) / law.c + 3.0 / (law.k * law.c)
+    if x_gauge < toe:
+        window = t <= (x_gauge + law.lam) / law.c + 3.0 / (law.k * law.c)
     else:
-        win = np.ones(t.shape, bool)
-    if not np.isfinite(eta[win]).any():
+        window = np.ones(t.shape, bool)
+    if not np.isfinite(eta[window]).any():
         return None
-    tw, ew = t[win], eta[win]
-    r = {"x": float(xg), "eta_max_over_a": float(np.nanmax(ew) / a),
-         "t_peak": float(tw[int(np.nanargmax(ew))]),
-         "t_peak_theory": float((xg + law.lam) / law.c)}
-    if xg < toe:
-        fit = sech2_fit(tw, ew)
+    t_window, eta_window = t[window], eta[window]
+    result = {"x": float(x_gauge), "eta_max_over_a": float(np.nanmax(eta_window) / a),
+              "t_peak": float(t_window[int(np.nanargmax(eta_window))]),
+              "t_peak_theory": float((x_gauge + law.lam) / law.c)}
+    if x_gauge < toe:
+        fit = sech2_fit(t_window, eta_window)
         if fit is not None:
-            A, K, t0, res = fit
+            A, K, t0, residual = fit
             # theory: eta(x, t) = a sech^2(k (x - c t)) -> K = k c in time
-            r.update({"fit_amplitude_over_a": A / a, "fit_K_over_kc": K / (law.k * law.c),
-                      "fit_rms_residual_over_a": res / a})
-    return r
+            result.update({"fit_amplitude_over_a": A / a, "fit_K_over_kc": K / (law.k * law.c),
+                           "fit_rms_residual_over_a": residual / a})
+    return result
 
 
-def metrics(particles, hist, *, preset, a, d, law, gauges, toe, g, rho0=1000.0):
+def metrics(particles, history, *, preset, a, d, law, gauges, toe, g, rho0=1000.0):
     """The run's checks from the probe history (the particles are not read), for a wave of
     amplitude a [m] in water d [m] deep made by the piston ``law`` (motion.GoringPiston), the
     gauges {name: x [m]}, the slope's toe at x = toe [m], g [m/s^2], rho0 [kg/m^3]: the
     volume change, the maximum of p1 / (rho0 g d), per gauge _gauge_metrics; seed preset the
     largest peak error on the flat bed, grilli the comparison with the record
     (grilli_comparison)."""
-    t = hist["time"]
-    out = {"volume_change_rel": float(hist["volume"][-1] / hist["volume"][0] - 1.0)
+    t = history["time"]
+    out = {"volume_change_rel": float(history["volume"][-1] / history["volume"][0] - 1.0)
            if len(t) else 0.0}
     if len(t) < 10:
         return out
-    p1 = hist["p1"]
+    p1 = history["p1"]
     out["p1_max_over_rho_g_d"] = (float(np.nanmax(p1) / (rho0 * g * d)) if np.isfinite(p1).any()
                                   else 0.0)
-    per = {}
-    for k, xg in gauges.items():
-        eta = hist[k]
+    per_gauge = {}
+    for k, x_gauge in gauges.items():
+        eta = history[k]
         if not np.isfinite(eta).any():
             continue
-        r = _gauge_metrics(t, eta, xg, a, law, toe)
-        if r is not None:
-            per[k] = r
-    out["gauges"] = per
+        result = _gauge_metrics(t, eta, x_gauge, a, law, toe)
+        if result is not None:
+            per_gauge[k] = result
+    out["gauges"] = per_gauge
     if preset == "seed":
-        flat = [v for k, v in per.items() if gauges[k] < toe]
+        flat = [v for k, v in per_gauge.items() if gauges[k] < toe]
         if flat:
             out["amplitude_error_max_rel"] = float(max(abs(v["eta_max_over_a"] - 1.0)
                                                        for v in flat))
     if preset == "grilli":
-        out.update(grilli_comparison(t, hist, d, g, per, a))
+        out.update(grilli_comparison(t, history, d, g, per_gauge, a))
     return out
 
 
-def grilli_comparison(t, hist, h0, g, per, a):
+def grilli_comparison(t, history, h0, g, per_gauge, a):
     """Peak eta/h0 per gauge against Grilli et al. (1994) (t [s], depth h0 [m], g [m/s^2],
     amplitude a [m]), the model's time shifted so that its g0 peak (the incident crest,
-    ``per`` from metrics) falls on the record's g0 peak."""
-    d0 = refdata.load(refdata.GRILLI_G0)
-    d1 = refdata.load(refdata.GRILLI_G1_9)
-    if d0 is None or d1 is None or "g0" not in per:
+    ``per_gauge`` from metrics) falls on the record's g0 peak."""
+    record_g0 = refdata.load(refdata.GRILLI_G0)
+    record_slope = refdata.load(refdata.GRILLI_G1_9)
+    if record_g0 is None or record_slope is None or "g0" not in per_gauge:
         return {}
-    ts = np.asarray(t) / math.sqrt(h0 / g)
-    t0_data = float(d0[1][np.argmax(d0[1][:, 1]), 0])
-    shift = t0_data - per["g0"]["t_peak"] / math.sqrt(h0 / g)
+    t_star = np.asarray(t) / math.sqrt(h0 / g)
+    t0_data = float(record_g0[1][np.argmax(record_g0[1][:, 1]), 0])
+    shift = t0_data - per_gauge["g0"]["t_peak"] / math.sqrt(h0 / g)
     out = {"grilli_time_shift_t_star": shift,
-           "grilli_g0_peak_data": float(d0[1][:, 1].max()),
-           "grilli_g0_peak_model": float(per["g0"]["eta_max_over_a"] * a / h0)}
-    cols = d1[0]
-    errs = {}
+           "grilli_g0_peak_data": float(record_g0[1][:, 1].max()),
+           "grilli_g0_peak_model": float(per_gauge["g0"]["eta_max_over_a"] * a / h0)}
+    columns = record_slope[0]
+    compared = {}
     for k, t_start in GRILLI_T_START.items():
-        col = cols.index(f"eta_over_h0_{k}")
-        td, ed = d1[1][:, 0], d1[1][:, col]
-        m = td >= t_start
-        if not m.any() or k not in hist:
+        column = columns.index(f"eta_over_h0_{k}")
+        t_data, eta_data = record_slope[1][:, 0], record_slope[1][:, column]
+        recorded = t_data >= t_start
+        if not recorded.any() or k not in history:
             continue
-        peak_d = float(ed[m].max())
-        tpk_d = float(td[m][np.argmax(ed[m])])
+        peak_data = float(eta_data[recorded].max())
+        t_peak_data = float(t_data[recorded][np.argmax(eta_data[recorded])])
         # the model's peak within 4 of the record's (aligned) peak time: the incident crest, not
         # a later reflection from the end wall
-        win = np.abs(ts + shift - tpk_d) <= 4.0
-        eta = np.where(win, hist[k] / h0, np.nan)
+        window = np.abs(t_star + shift - t_peak_data) <= 4.0
+        eta = np.where(window, history[k] / h0, np.nan)
         if not np.isfinite(eta).any():
             continue
-        peak_m = float(np.nanmax(eta))
-        tpk_m = float(ts[int(np.nanargmax(eta))] + shift)
-        errs[k] = {"peak_data": peak_d, "peak_model": peak_m, "peak_rel_err": peak_m / peak_d - 1.0,
-                   "t_peak_data": tpk_d, "t_peak_model": tpk_m}
-    out["grilli_gauges"] = errs
-    if errs:
-        out["grilli_peak_err_max_rel"] = float(max(abs(v["peak_rel_err"]) for v in errs.values()))
+        peak_model = float(np.nanmax(eta))
+        t_peak_model = float(t_star[int(np.nanargmax(eta))] + shift)
+        compared[k] = {"peak_data": peak_data, "peak_model": peak_model,
+                       "peak_rel_err": peak_model / peak_data - 1.0,
+                       "t_peak_data": t_peak_data, "t_peak_model": t_peak_model}
+    out["grilli_gauges"] = compared
+    if compared:
+        out["grilli_peak_err_max_rel"] = float(max(abs(v["peak_rel_err"])
+                                                   for v in compared.values()))
     return out
 
 
 def _seed_gauges(run):
     """Seed preset: each flat-bed gauge's eta / a against Goring's wave, and p1 on the slope."""
-    info, pr, t = run.info, run.probes, run.time
+    info, probes, t = run.info, run.probes, run.time
     a, d = float(info["a"]), float(info["d"])
     k, c = float(info["piston_k"]), float(info["celerity"])
     lam = 3.8 / k
     gauges, toe = info["gauges"], float(info["toe"])
-    flat = [n for n, x in gauges.items() if x < toe and n in pr]
+    flat = [n for n, x in gauges.items() if x < toe and n in probes]
     fig, axes = run.plt.subplots(len(flat) + 1, 1, figsize=(9, 2.4 * (len(flat) + 1)),
                                  sharex=True, squeeze=False)
     for ax, n in zip(axes[:, 0], flat):
         x = float(gauges[n])
-        eta = pr[n][...]
+        eta = probes[n][...]
         # Goring's wave: its crest passes x at t = (x + lambda) / c
-        th = a / np.cosh(k * (c * t - x - lam)) ** 2
+        eta_theory = a / np.cosh(k * (c * t - x - lam)) ** 2
         ax.plot(t, eta / a, "b-", lw=1, label=f"ISPH_R, gauge {n} at x = {x:g} m")
-        ax.plot(t, th / a, "r--", lw=1, label="a sech^2(k(ct - x - lambda)) (Boussinesq)")
+        ax.plot(t, eta_theory / a, "r--", lw=1, label="a sech^2(k(ct - x - lambda)) (Boussinesq)")
         ax.set_ylabel("eta / a")
-        ok = np.isfinite(eta)
-        if ok.any():
+        finite = np.isfinite(eta)
+        if finite.any():
             ax.set_title(f"{n}: peak eta/a = {np.nanmax(eta) / a:.3f} at t = "
                          f"{t[int(np.nanargmax(eta))]:.3f} s (theory 1 at "
                          f"{(x + lam) / c:.3f} s)", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
         ax.grid(alpha=0.3)
     ax = axes[-1, 0]
-    ax.plot(t, pr["p1"][...] / (run.rho0 * run.g * d), "b-", lw=0.7,
+    ax.plot(t, probes["p1"][...] / (run.rho0 * run.g * d), "b-", lw=0.7,
             label=f"p1 on the slope, {info['probe_p1'][1]:g} m above the bed")
     ax.set_ylabel("p1 / (rho g d)")
     ax.set_xlabel("t [s]")
@@ -186,34 +188,35 @@ def _seed_gauges(run):
 def _grilli_gauges(run):
     """Grilli preset: each gauge's eta / h0 against the record, in t sqrt(g/h0) shifted as the
     summary's comparison (metrics) aligns the g0 peaks, with each slope gauge's peak error."""
-    info, pr, g = run.info, run.probes, run.g
+    info, probes, g = run.info, run.probes, run.g
     a, d = float(info["a"]), float(info["d"])
     gauges, toe = info["gauges"], float(info["toe"])
-    hist = {n: pr[n][...] for n in pr}
+    history = {n: probes[n][...] for n in probes}
     # the case's own metrics: the same incident-wave window and time shift as the summary
-    cmp = metrics(None, hist, preset="grilli", a=a, d=d, law=GoringPiston(a, d, g),
-                  gauges=gauges, toe=toe, g=g, rho0=run.rho0)
-    shift = cmp.get("grilli_time_shift_t_star", 0.0)
-    ts = run.time / math.sqrt(d / g) + shift
-    d0, d1 = refdata.load(refdata.GRILLI_G0), refdata.load(refdata.GRILLI_G1_9)
+    comparison = metrics(None, history, preset="grilli", a=a, d=d, law=GoringPiston(a, d, g),
+                         gauges=gauges, toe=toe, g=g, rho0=run.rho0)
+    shift = comparison.get("grilli_time_shift_t_star", 0.0)
+    t_star = run.time / math.sqrt(d / g) + shift
+    record_g0, record_slope = refdata.load(refdata.GRILLI_G0), refdata.load(refdata.GRILLI_G1_9)
     names = ["g0"] + list(GRILLI_T_START)
     fig, axes = run.plt.subplots(len(names), 1, figsize=(8, 1.9 * len(names)), sharex=False)
     for ax, n in zip(axes, names):
-        if n not in hist:
+        if n not in history:
             continue
-        ax.plot(ts, hist[n] / d, "b-", lw=1, label=f"ISPH_R {n}")
-        if n == "g0" and d0 is not None:
-            ax.plot(d0[1][:, 0], d0[1][:, 1], "ko", ms=2.5, mfc="none", label="Grilli et al. 1994")
-        elif d1 is not None:
-            col = d1[0].index(f"eta_over_h0_{n}")
-            m = d1[1][:, 0] >= GRILLI_T_START[n]
-            ax.plot(d1[1][m, 0], d1[1][m, col], "ko", ms=2.5, mfc="none",
+        ax.plot(t_star, history[n] / d, "b-", lw=1, label=f"ISPH_R {n}")
+        if n == "g0" and record_g0 is not None:
+            ax.plot(record_g0[1][:, 0], record_g0[1][:, 1], "ko", ms=2.5, mfc="none",
                     label="Grilli et al. 1994")
-            e = cmp.get("grilli_gauges", {}).get(n)
-            if e:
+        elif record_slope is not None:
+            column = record_slope[0].index(f"eta_over_h0_{n}")
+            recorded = record_slope[1][:, 0] >= GRILLI_T_START[n]
+            ax.plot(record_slope[1][recorded, 0], record_slope[1][recorded, column], "ko",
+                    ms=2.5, mfc="none", label="Grilli et al. 1994")
+            compared = comparison.get("grilli_gauges", {}).get(n)
+            if compared:
                 ax.set_title(f"{n} (x - x_toe = {(gauges[n] - toe) / d:.2f} h0): peak "
-                             f"{e['peak_model']:.3f} vs {e['peak_data']:.3f} "
-                             f"({100 * e['peak_rel_err']:+.1f} %)", fontsize=8)
+                             f"{compared['peak_model']:.3f} vs {compared['peak_data']:.3f} "
+                             f"({100 * compared['peak_rel_err']:+.1f} %)", fontsize=8)
             lo = GRILLI_T_START[n] - 4.0
             ax.set_xlim(lo, lo + 14.0)
         ax.set_ylabel("eta / h0")

@@ -20,20 +20,19 @@ def metrics(particles, history=None, *, probe_index, depth, rho0, g, closed=Fals
     |p - p_exact| / (rho g depth). closed: a sealed tank, where p is fixed only up to a
     constant, compares with the mean difference removed; droplet_gid: a free particle above
     the water left out of the comparison."""
-    ps = particles
-    f = ps.kind == FLUID
+    fluid = particles.kind == FLUID
     if droplet_gid is not None:
-        f &= ps.gid != droplet_gid
-    i = probe_index(ps)
-    dp = ps.p[f] - hydrostatic_pressure(ps.x[f, 1], depth, rho0, g)
+        fluid &= particles.gid != droplet_gid
+    i = probe_index(particles)
+    dp = particles.p[fluid] - hydrostatic_pressure(particles.x[fluid, 1], depth, rho0, g)
     if closed:                     # sealed: the pressure is defined up to a constant
         dp -= dp.mean()
-    err = np.abs(dp)
-    return {"p_probe_over_rho_g": float(ps.p[i] / (rho0 * g)),
-            "p_probe_exact_over_rho_g": float(depth - ps.x[i, 1]),
-            "probe_position": [float(ps.x[i, 0]), float(ps.x[i, 1])],
-            "p_error_max_rel": float(err.max() / (rho0 * g * depth)),
-            "p_error_rms_rel": float(np.sqrt(np.mean(err ** 2)) / (rho0 * g * depth))}
+    error = np.abs(dp)
+    return {"p_probe_over_rho_g": float(particles.p[i] / (rho0 * g)),
+            "p_probe_exact_over_rho_g": float(depth - particles.x[i, 1]),
+            "probe_position": [float(particles.x[i, 0]), float(particles.x[i, 1])],
+            "p_error_max_rel": float(error.max() / (rho0 * g * depth)),
+            "p_error_rms_rel": float(np.sqrt(np.mean(error ** 2)) / (rho0 * g * depth))}
 
 
 def profile_figure(run):
@@ -42,20 +41,20 @@ def profile_figure(run):
     x, p, kind, _ = run.last_state()
     depth = run.depth(x, kind)
     rho0, g = run.rho0, run.g
-    fl = kind == 0
+    fluid = kind == 0
     fig, ax = run.plt.subplots(1, 2, figsize=(9, 4))
-    y = x[fl, 1]
-    pe = hydrostatic_pressure(y, depth, rho0, g)
-    ax[0].plot(p[fl] / (rho0 * g * depth), y, ".", ms=2, label="ISPH_R particles")
-    yy = np.linspace(0, depth, 50)
-    ax[0].plot((depth - yy) / depth, yy, "r-", lw=1, label="p = rho g (h - y)")
+    y = x[fluid, 1]
+    p_exact = hydrostatic_pressure(y, depth, rho0, g)
+    ax[0].plot(p[fluid] / (rho0 * g * depth), y, ".", ms=2, label="ISPH_R particles")
+    y_line = np.linspace(0, depth, 50)
+    ax[0].plot((depth - y_line) / depth, y_line, "r-", lw=1, label="p = rho g (h - y)")
     ax[0].set_xlabel("p / (rho g h)")
     ax[0].set_ylabel("y [m]")
     ax[0].legend(fontsize=8)
-    err = np.abs(p[fl] - pe) / (rho0 * g * depth)
-    ax[1].semilogx(np.maximum(err, 1e-17), y, ".", ms=2)
+    error = np.abs(p[fluid] - p_exact) / (rho0 * g * depth)
+    ax[1].semilogx(np.maximum(error, 1e-17), y, ".", ms=2)
     ax[1].set_xlabel("|p - p_exact| / (rho g h)")
-    ax[1].set_title(f"max {err.max():.2e}")
+    ax[1].set_title(f"max {error.max():.2e}")
     fig.suptitle("still water: hydrostatic pressure")
     return [run.save(fig, "profile")]
 
