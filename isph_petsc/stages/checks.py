@@ -19,6 +19,7 @@ class DomainCheck(Stage):
                           "step"}
 
     def run(self, step):
+        """Fails the step ('thrown') if a fluid particle is outside the widened domain."""
         particles, state = step.particles, step.state
         if state.bad_stage is None and count_outside(particles.x, particles.kind, FLUID,
                                                      *step.stepper.runaway_box):
@@ -59,9 +60,11 @@ class Probes(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the case has probes."""
         return bool(scene.probes)
 
     def run(self, step):
+        """Samples every probe at t + dt."""
         step.stepper.sample_probes(step.time + step.dt)
 
 
@@ -74,7 +77,9 @@ class RemoveLost(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the scene has a domain."""
         return scene.domain is not None
 
     def run(self, step):
+        """Removes the fluid outside the domain; its count is lost_particles."""
         step.info["lost_particles"] = step.stepper.drop_fluid_outside(step.scene.domain)

@@ -16,9 +16,11 @@ class WallGuard(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the scene has walls (on any rank)."""
         return stepper.has_walls
 
     def run(self, step):
+        """Pushes fluid back to dx/2 off the wall line; counts wall_guard_moves."""
         particles, state = step.particles, step.state
         moved = wall_guard(particles.x, particles.u, particles.kind, particles.normal,
                            step.arrays["wall_vel"], state.nbr[0], state.nbr[1],
@@ -37,9 +39,11 @@ class Shift(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the shifting coefficient A is positive."""
         return scene.shifting > 0.0
 
     def run(self, step):
+        """Shifts the fluid and carries its velocity; counts the caps and the limited velocities."""
         particles, state, stepper, scene = step.particles, step.state, step.stepper, step.scene
         fluid = state.fluid
         shift = np.zeros((len(particles), 2))

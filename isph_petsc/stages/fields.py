@@ -11,6 +11,7 @@ class Neighbours(Stage):
     likely_cause = "non-finite predicted positions"
 
     def run(self, step):
+        """Builds the CSR lists at the predicted positions."""
         step.state.nbr = step.stepper.lists(step.particles)
 
 
@@ -25,6 +26,7 @@ class Density(Stage):
     likely_cause = "non-finite predicted positions or a particle with no volume"
 
     def run(self, step):
+        """rho* at the predicted positions, walls and dummies advanced by dt (u*_w - U)."""
         particles, state, arrays = step.particles, step.state, step.arrays
         x_density = particles.x.copy()
         solid = ~state.fluid
@@ -49,9 +51,11 @@ class FreeSurface(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the scene's detector re-detects every step."""
         return stepper.detector.changes
 
     def run(self, step):
+        """Flags the fluid's free surface with the scene's detector."""
         detect(step)
 
 

@@ -18,9 +18,11 @@ class Viscosity(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When nu > 0."""
         return scene.nu > 0.0
 
     def run(self, step):
+        """Adds the viscous acceleration [m/s^2] to the fluid's."""
         particles, state = step.particles, step.state
         fluid = state.fluid
         visc = np.zeros((len(particles), 2))
@@ -45,6 +47,7 @@ class Predict(Stage):
                            "had run away"}
 
     def run(self, step):
+        """u* and r*; ends the step on every rank on a non-finite or runaway prediction."""
         particles, state, arrays = step.particles, step.state, step.arrays
         fluid = state.fluid
         ustar = particles.u + step.dt * arrays["acc"]
@@ -74,9 +77,11 @@ class MoveWalls(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """When the scene has moving wall groups."""
         return bool(stepper.state.wall_groups)
 
     def run(self, step):
+        """Places every wall group at t + dt and sweeps the corner, if any."""
         particles, state, arrays = step.particles, step.state, step.arrays
         t_next = step.time + step.dt
         for mask, group in state.wall_groups:
@@ -96,9 +101,11 @@ class Redistribute(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
+        """On more than one rank."""
         return stepper.decomp.size > 1
 
     def run(self, step):
+        """Migrates the particles and the step's arrays to their owners."""
         arrays = step.arrays
         moved = step.stepper.redistribute(x_n=arrays["x_n"], u_n=arrays["u_n"],
                                           ustar=arrays["ustar"], wall_vel=arrays["wall_vel"])

@@ -28,6 +28,7 @@ class PressureSource(Stage):
     likely_cause = "a non-finite density or predicted velocity"
 
     def run(self, step):
+        """The near-surface mask, rho_src and the free-slip u*, refreshed on the ghosts."""
         particles, state, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
         near = np.zeros(len(particles), bool)
         near_surface(particles.x, particles.kind, particles.free_surface, state.nbr[0],
@@ -49,6 +50,8 @@ class PressureSource(Stage):
             arrays["ustar_src"] = ustar
 
     def diagnostics(self, step):
+        """density_error_rms and density_error_max: rho*/rho0 - 1 of the owned fluid with a
+        complete support."""
         particles, state, decomp = step.particles, step.state, step.decomp
         rho0 = step.scene.rho0
         complete = state.fluid & particles.owned_mask() & ~step.arrays["near"]
@@ -76,9 +79,11 @@ class PressureSolve(Stage):
 
     @classmethod
     def timing_names(cls):
+        """Its three sub-stages: the rows, the PETSc assembly and the KSP solve."""
         return ("pressure_rows", "petsc_assembly", "ksp_solve")
 
     def run(self, step):
+        """Solves for p with the step's source and wall data."""
         arrays = step.arrays
         low_order = arrays["near"] if step.scene.numerics.surface_linear else None
         solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"], step.scene.gamma,
@@ -126,6 +131,8 @@ class Correct(Stage):
                     "of the fluid, or a collapsed pair) or a time step too large for the flow")
 
     def run(self, step):
+        """Projects u* with the pressure gradient and moves the fluid; counts
+        uncorrected_gradients."""
         particles, state, arrays = step.particles, step.state, step.arrays
         stepper, scene = step.stepper, step.scene
         fluid, dt = state.fluid, step.dt
