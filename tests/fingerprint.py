@@ -101,13 +101,17 @@ def environment():
             "cpu_model": prov["cpu_model"]}
 
 
-def compute(ranks=(1, 2), names=None):
-    """{"<name>@<ranks>": hash} for the runs ``names`` (default all) on each rank count."""
+def compute(ranks=(1, 2), names=None, workdir=None):
+    """{"<name>@<ranks>": hash} for the runs ``names`` (default all) on each rank count. The
+    serial runs go two at a time (this machine's 2 cores; each run is one process)."""
+    from concurrent.futures import ThreadPoolExecutor
     out = {}
-    with tempfile.TemporaryDirectory(prefix="isph_fingerprint_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="isph_fingerprint_", dir=workdir) as tmp:
         for n in ranks:
-            for name in names or RUNS:
-                out[f"{name}@{n}"] = run_one(name, n, tmp)
+            todo = list(names or RUNS)
+            with ThreadPoolExecutor(max_workers=max(1, (os.cpu_count() or 1) // n)) as pool:
+                for name, digest in zip(todo, pool.map(lambda k: run_one(k, n, tmp), todo)):
+                    out[f"{name}@{n}"] = digest
     return out
 
 

@@ -25,20 +25,21 @@ def same_build():
                     "--update at a commit whose results you trust)")
 
 
-@pytest.mark.parametrize("name", list(fingerprint.RUNS))
-def test_serial_fingerprint(name, tmp_path):
+def changed(ranks, tmp_path):
+    """The runs whose hash on ``ranks`` ranks differs from fingerprint.json."""
+    got = fingerprint.compute((ranks,), workdir=str(tmp_path))
+    return [k for k, v in got.items() if v != EXPECTED["hashes"][k]]
+
+
+def test_serial_fingerprint(tmp_path):
     same_build()
-    assert fingerprint.RUNS[name] == EXPECTED["runs"][name], "the run's arguments changed"
-    got = fingerprint.run_one(name, 1, str(tmp_path))
-    assert got == EXPECTED["hashes"][f"{name}@1"], (
-        f"{name}: the results changed bit for bit (see tests/fingerprint.py)")
+    assert fingerprint.RUNS == EXPECTED["runs"], "the runs' arguments changed"
+    assert changed(1, tmp_path) == [], "results changed bit for bit (see tests/fingerprint.py)"
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found")
-@pytest.mark.parametrize("name", list(fingerprint.RUNS))
-def test_two_rank_fingerprint(name, tmp_path):
+def test_two_rank_fingerprint(tmp_path):
     same_build()
-    got = fingerprint.run_one(name, 2, str(tmp_path))
-    assert got == EXPECTED["hashes"][f"{name}@2"], (
-        f"{name} on 2 ranks: the results changed bit for bit (see tests/fingerprint.py)")
+    assert changed(2, tmp_path) == [], ("results on 2 ranks changed bit for bit (see "
+                                        "tests/fingerprint.py)")
