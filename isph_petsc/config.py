@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Mapping, Optional, Sequence
 
+from .free_surface import STRATEGIES
+
 
 class ConfigError(ValueError):
     """A bad parameter, option or input file: the message says which value and how to fix it."""
@@ -150,7 +152,7 @@ COMMON_PARAMS = (
     Param("clamp_negative_pressure", bool, RUN_DEFAULTS["clamp_negative_pressure"], "use "
           "max(p, 0) in the pressure gradient"),
     Param("free_surface", str, RUN_DEFAULTS["free_surface"], "free-surface detector",
-          choices=("mixed", "density", "fixed")),
+          choices=tuple(STRATEGIES)),
     Param("snapshot_every", float, None, "simulated time between particle snapshots [s] "
           "(default t_end/40)", minimum=0.0, unit=" s"),
 )

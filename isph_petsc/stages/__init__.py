@@ -6,7 +6,7 @@ failure check: the first stage in the list (over all ranks) that left a non-fini
 the one the error message names. A new stage is a ``Stage`` subclass (stages/base.py) put at
 its place in ``STAGES``; docs/extending.md has a worked example.
 """
-from .base import PARTICLE_FIELDS, Stage, StageTimer, Step
+from .base import PARTICLE_FIELDS, Stage, StageTimer, Step, check_names
 from .checks import DomainCheck, Probes, RemoveLost
 from .corrections import Shift, WallGuard
 from .fields import Density, FreeSurface, Neighbours
@@ -19,8 +19,11 @@ STAGES = (Viscosity, Predict, MoveWalls, Redistribute, Neighbours, Density, Free
 
 
 def stages_for(scene, stepper):
-    """The stage objects ``scene`` needs, in step order (the same on every rank)."""
-    return [cls() for cls in STAGES if cls.applies(scene, stepper)]
+    """The stage objects ``scene`` needs, in step order (the same on every rank); their field
+    names checked (check_names)."""
+    stages = [cls() for cls in STAGES if cls.applies(scene, stepper)]
+    check_names(stages)
+    return stages
 
 
 def failure_causes(stages):
@@ -33,4 +36,4 @@ def failure_causes(stages):
     return out
 
 
-__all__ = ["PARTICLE_FIELDS", "STAGES", "Stage", "StageTimer", "Step", "failure_causes", "stages_for"]
+__all__ = ["PARTICLE_FIELDS", "STAGES", "Stage", "StageTimer", "Step", "check_names", "failure_causes", "stages_for"]

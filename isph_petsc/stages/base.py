@@ -14,13 +14,18 @@ A stage is one named piece of the projection step. It declares, as class attribu
                 message names the first stage (in list order, over all ranks) that left one
   failures      further failure names it may report, with their causes (e.g. predict's
                 "runaway")
+  makes         the step arrays it creates (Step.arrays) for later stages to read
+  counts        the per-step counts of owned particles it makes (Step.count): every row of
+                /steps has them (0 before the stage ran), summed over the ranks
 
 and implements ``run(step)`` (True ends the step early, on every rank together) and, when it
 has any, ``diagnostics(step) -> dict``: per-step figures (counts of corrections made, a change
 of energy) that go into the step's row of /steps.
 
-Field names: x, u, p, free_surface (the particle set), rho_star (the stepper's state), and the
-step's own work arrays in ``Step.arrays`` (ustar, wall_vel, near, ustar_src, ...).
+Field names: x, u, p, free_surface (the particle set), rho_star (the stepper's state),
+x_n, u_n and acc (the step's start: positions, velocities, body acceleration), and the arrays
+the stages make (``makes``: ustar, wall_vel, near, ustar_src, ...). The stepper checks every
+name a stage needs or writes when it builds the list (check_names).
 """
 import time
 from collections import OrderedDict
@@ -28,6 +33,7 @@ from collections import OrderedDict
 import numpy as np
 
 PARTICLE_FIELDS = ("x", "u", "p", "free_surface")
+STEP_START = ("x_n", "u_n", "acc")      # the arrays every step starts with (Stepper.advance)
 
 
 class Stage:
@@ -37,6 +43,8 @@ class Stage:
     writes = ()
     likely_cause = ""
     failures = {}
+    makes = ()
+    counts = ()
     timed_by_itself = False        # a stage that books its own sub-stage timings
 
     @classmethod
@@ -58,6 +66,25 @@ class Stage:
         return {}
 
 
+def check_names(stages):
+    """Raises ValueError naming a stage whose ``needs`` or ``writes`` names a field that no
+    particle set, state or earlier stage provides (a misspelt name would otherwise never be
+    refreshed, and show only on several ranks), or whose counts another stage also makes."""
+    known = set(PARTICLE_FIELDS) | {"rho_star"} | set(STEP_START)
+    counted = set()
+    for stage in stages:
+        known |= set(stage.makes)
+        unknown = [n for n in tuple(stage.needs) + tuple(stage.writes) if n not in known]
+        if unknown:
+            raise ValueError(f"stage {stage.name!r} names the field(s) {', '.join(unknown)}, "
+                             f"which no earlier stage makes; known: {', '.join(sorted(known))}")
+        twice = counted & set(stage.counts)
+        if twice:
+            raise ValueError(f"stage {stage.name!r} counts {', '.join(sorted(twice))}, which an "
+                             "earlier stage counts too")
+        counted |= set(stage.counts)
+
+
 class Step:
     """One step's data, handed from stage to stage: the stepper (its scene, state, decomposition,
     solver and timer), the step's dt [s], number and start time [s], its work arrays and its
@@ -74,12 +101,17 @@ class Step:
         self.where = where            # "at step N, t = T s, " for the solver's messages
         self.arrays = {}
         self.info = {}
-        self.counts = {}              # this rank's counts of owned particles, summed at the end
+        # this rank's counts of owned particles, summed at the end: every stage's declared
+        # counts, in stage order (the same keys, in the same order, on every rank)
+        self.counts = {name: 0 for stage in stepper.stage_objects for name in stage.counts}
         self.refreshed = set()        # fields a stage refreshed on the ghosts while it ran
 
     def count(self, name, value):
-        """Adds a count of this rank's owned particles (summed over the ranks for /steps)."""
-        self.counts[name] = self.counts.get(name, 0) + int(value)
+        """Adds a count of this rank's owned particles (summed over the ranks for /steps); the
+        name must be in a stage's ``counts``."""
+        if name not in self.counts:
+            raise KeyError(f"count {name!r} is not declared in any stage's counts")
+        self.counts[name] += int(value)
 
     @property
     def particles(self):

@@ -11,6 +11,7 @@ class WallGuard(Stage):
     """Keeps fluid particles at least dx/2 off the wall line (their normal velocity towards the
     wall removed); counts the particles it moved. Only for scenes with walls."""
     name = "wall_guard"
+    counts = ("wall_guard_moves",)
     writes = ("u", "x")
     likely_cause = "a particle pushed back from a wall with a non-finite velocity"
 
@@ -33,6 +34,7 @@ class Shift(Stage):
     capped at 0.2 dx, and the velocity carried with the shift, u += (dr . grad) u, limited to
     the neighbours' range. Only when --shifting A > 0."""
     name = "shift"
+    counts = ("shift_capped", "shift_velocity_limited")
     needs = ("x", "u", "free_surface")
     writes = ("u", "x")
     likely_cause = "the shifting displacement of a particle with a degenerate neighbourhood"

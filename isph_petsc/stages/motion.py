@@ -13,6 +13,7 @@ class Viscosity(Stage):
     neighbour lists, built at r*_{n-1}, within a skin of R_i of r^n)."""
     name = "viscosity"
     needs = ("u",)
+    makes = ("visc",)
     writes = ("visc",)
     likely_cause = "two particles (nearly) on top of each other, or --nu too large for dt"
 
@@ -39,6 +40,7 @@ class Predict(Stage):
     a fluid particle is predicted to leave the widened domain ('runaway'), before the
     neighbour search would try to allocate a cell grid reaching out to it."""
     name = "predict"
+    makes = ("ustar", "wall_vel")
     writes = ("ustar", "x")
     likely_cause = ("the velocity was already infinite after the previous step, or a wall law "
                     "returned a non-finite velocity")

@@ -23,6 +23,7 @@ class PressureSource(Stage):
     compressibility measure rho*/rho0 - 1 of the owned fluid with a complete support."""
     name = "pressure_source"
     needs = ("rho_star", "free_surface")
+    makes = ("near", "rho_src", "ustar_src")
     # writes near, rho_src and ustar_src, each valid on the ghosts as it is made (near and
     # ustar_src refreshed at once, rho_src made from fresh near and rho*): nothing left stale
     likely_cause = "a non-finite density or predicted velocity"
@@ -126,6 +127,7 @@ class Correct(Stage):
     correction matrix)."""
     name = "correct"
     needs = ("p",)
+    counts = ("uncorrected_gradients",)
     writes = ("u", "x")
     likely_cause = ("a pressure gradient over a degenerate neighbourhood (a particle thrown out "
                     "of the fluid, or a collapsed pair) or a time step too large for the flow")

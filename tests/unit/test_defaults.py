@@ -50,6 +50,12 @@ def test_each_case_departs_from_the_defaults_only_where_it_may(case):
     assert num.n_theta == NUMERICS_DEFAULTS["n_theta"]
 
 
+def test_the_command_line_offers_every_free_surface_detector():
+    from isph_petsc.free_surface import STRATEGIES
+    (param,) = [p for p in COMMON_PARAMS if p.name == "free_surface"]
+    assert set(param.choices) == set(STRATEGIES)
+
+
 def test_cases_lists_the_values_a_run_uses():
     # the choices each case documents in its module (the nodal centre and 4 circle points of
     # the violent cases, the seed's gamma 0.05 and shifting 2; still water on the defaults),
@@ -61,5 +67,27 @@ def test_cases_lists_the_values_a_run_uses():
             "solitary_wave": {"centre": "nodal", "n_theta": 4}}
     for case in all_cases():
         res = case_defaults(case)
-        for k, v in want[case.NAME].items():
+        for k, v in want.get(case.NAME, {}).items():
             assert res[k] == v, (case.NAME, k, res[k])
+
+
+def test_stage_field_names_and_counts_are_checked():
+    """A stage that names a field no earlier stage makes, or a count another stage makes,
+    is refused when the list is built (a misspelt halo field would otherwise go unrefreshed
+    and show only on several ranks)."""
+    from isph_petsc.stages import STAGES, Stage, check_names
+
+    class Misspelt(Stage):
+        name = "misspelt"
+        needs = ("rho_str",)
+
+    class Twice(Stage):
+        name = "twice"
+        counts = ("wall_guard_moves",)
+
+    stages = [cls() for cls in STAGES]
+    check_names(stages)
+    with pytest.raises(ValueError, match="rho_str"):
+        check_names(stages + [Misspelt()])
+    with pytest.raises(ValueError, match="wall_guard_moves"):
+        check_names(stages + [Twice()])

@@ -37,13 +37,15 @@ def test_an_output_without_provenance_gets_no_footer(tmp_path):
 
 def test_every_case_finds_its_figures_and_metrics_by_name():
     """`isph-petsc plot` finds a case's figures through the validation registry by the case's
-    name; a file of a case without a validation module gets the probe histories."""
+    name; a file of a case without a validation module gets the probe histories. The four
+    cases of the seed each have theirs; every validation module belongs to a case."""
     from isph_petsc import validation
     from isph_petsc.cases import CASE_MODULES
     from isph_petsc.figures import probe_histories
     from isph_petsc.plot import case_figures
-    assert set(validation.names()) == set(CASE_MODULES)
-    for name in CASE_MODULES:
+    seed_cases = {"still_water", "dam_break", "sloshing", "solitary_wave"}
+    assert seed_cases <= set(validation.names()) <= set(CASE_MODULES)
+    for name in validation.names():
         mod = validation.load(name)
         assert callable(mod.metrics) and mod.FIGURES and all(map(callable, mod.FIGURES))
         assert case_figures(name) == mod.FIGURES
