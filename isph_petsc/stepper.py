@@ -67,6 +67,22 @@ class StepState:
     sweepable: np.ndarray = None
 
 
+class StateView:
+    """A read-only attribute of the Stepper that shows the StepState field of the same name."""
+
+    def __init__(self, doc):
+        self.__doc__ = doc
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, stepper, owner=None):
+        return self if stepper is None else getattr(stepper.state, self.name)
+
+    def __set__(self, stepper, value):
+        raise AttributeError(f"Stepper.{self.name} is read-only: the stepper owns its state")
+
+
 class Stepper:
     """Advances the particles of ``scene`` (a description it never changes) by the scene's
     stage list; ``particles`` and ``x_wall0`` are the local start (default the scene's own,
@@ -100,40 +116,16 @@ class Stepper:
         """The names the scene's stages are timed under, in step order."""
         return [n for s in self.stage_objects for n in s.timing_names()]
 
-    @property
-    def particles(self):
-        """The current local particle set (owned first, then ghosts)."""
-        return self.state.particles
-
-    @property
-    def fluid(self):
-        """Mask of the fluid particles of ``particles``."""
-        return self.state.fluid
-
-    @property
-    def last_system(self):
-        """The last pressure system assembled (row kinds, counters)."""
-        return self.state.last_system
-
-    @property
-    def probe_values(self):
-        """{probe name: value} sampled at the end of the last step (or solve)."""
-        return self.state.probe_values
-
-    @property
-    def step_info(self):
-        """The last step's /steps entries (counters over all ranks, density error)."""
-        return self.state.step_info
-
-    @property
-    def bad_stage(self):
-        """The first failure name this rank met in the last step, or None."""
-        return self.state.bad_stage
-
-    @property
-    def nbr_x(self):
-        """The positions [m] the current neighbour lists were built at."""
-        return self.state.nbr_x
+    # the StepState fields other modules may read (never set: the stepper owns the state)
+    particles = StateView("The current local particle set (owned first, then ghosts).")
+    fluid = StateView("Mask of the fluid particles of ``particles``.")
+    last_system = StateView("The last pressure system assembled (row kinds, counters).")
+    probe_values = StateView("{probe name: value} sampled at the end of the last step (or "
+                             "solve).")
+    step_info = StateView("The last step's /steps entries (counters over all ranks, density "
+                          "error).")
+    bad_stage = StateView("The first failure name this rank met in the last step, or None.")
+    nbr_x = StateView("The positions [m] the current neighbour lists were built at.")
 
     def _runaway_box(self, particles):
         """(xmin, xmax, ymin, ymax): the scene's domain (or the box of all its particles),
