@@ -22,7 +22,7 @@ from .provenance import provenance
 from .run_summary import CORRECTION_COUNTERS, RunRecord, build_summary, system_counters
 from .stages import StageTimer
 from .stepper import Stepper
-from .time_control import TimeControl
+from .time_control import TimeControl, fluid_speed_max
 
 
 def spatial_order(x, cell):
@@ -312,7 +312,6 @@ class Run:
     def step_row(self, step, t_now, dt, stats, halvings):
         """The step's row of /steps (every counter in every row, 0 where its stage did not
         run) and its solve into the record; warns about lost particles. Returns u_max [m/s]."""
-        from .time_control import fluid_speed_max
         stepper, record, decomp = self.stepper, self.record, self.decomp
         particles, fluid = stepper.particles, stepper.fluid
         n_lost = stepper.step_info.get("lost_particles", 0)

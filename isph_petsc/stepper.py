@@ -162,8 +162,8 @@ class Stepper:
         fields a step replaces are restored by reference, the particles and rho* by copy."""
         kept = saved["state"]
         saved_particles = saved["particles"]
-        self.state = StepState(**{f: getattr(kept, f) for f in kept.__dataclass_fields__})
-        self.state.particles = saved_particles.take(np.arange(len(saved_particles)))
+        self.state = dataclasses.replace(
+            kept, particles=saved_particles.take(np.arange(len(saved_particles))))
         self.masks()
         self.state.rho_star = saved["rho_star"].copy()
         self._stale = set()
@@ -210,17 +210,16 @@ class Stepper:
         self._stale = set()            # every ghost is a fresh copy of its owner
         return moved
 
-    def refresh(self, names, step=None):
-        """Ghost copies of the named fields refreshed from their owners now (collective)."""
+    def refresh(self, names, step):
+        """Ghost copies of the named fields of ``step`` refreshed from their owners now
+        (collective)."""
         names = list(names)
-        if step is not None:
-            step.refreshed.update(names)
+        step.refreshed.update(names)
         self._stale.difference_update(names)
         if self.decomp.size == 1 or not names:
             return
         t = time.perf_counter()
-        source = step if step is not None else Step(self, 0.0, 0, 0.0)
-        self.decomp.update(*[source.field(n) for n in names])
+        self.decomp.update(*[step.field(n) for n in names])
         self.timer.add("halo", time.perf_counter() - t)
 
     # ------------------------------------------------------------------ pieces
@@ -326,6 +325,7 @@ class Stepper:
         for stage in self.stage_objects:
             self.refresh([n for n in stage.needs if n in self._stale], step)
             step.refreshed = set()
+            step.checked = set()
             t = time.perf_counter()
             stop = stage.run(step)
             if not stage.timed_by_itself:

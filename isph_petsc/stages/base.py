@@ -105,6 +105,7 @@ class Step:
         # counts, in stage order (the same keys, in the same order, on every rank)
         self.counts = {name: 0 for stage in stepper.stage_objects for name in stage.counts}
         self.refreshed = set()        # fields a stage refreshed on the ghosts while it ran
+        self.checked = set()          # fields a stage already checked finite while it ran
 
     def count(self, name, value):
         """Adds a count of this rank's owned particles (summed over the ranks for /steps); the
@@ -138,8 +139,12 @@ class Step:
 
     def check(self, stage_name, names):
         """Remembers ``stage_name`` as the step's failure if it is the first to leave a
-        non-finite value in the named fields."""
+        non-finite value in the named float fields (a field checked once in the stage is not
+        checked again; flags and counts cannot be non-finite)."""
         state = self.state
+        names = [n for n in names if n not in self.checked
+                 and self.field(n).dtype.kind == "f"]
+        self.checked.update(names)
         if state.bad_stage is None and not all(np.isfinite(self.field(n)).all() for n in names):
             state.bad_stage = stage_name
 
