@@ -16,7 +16,8 @@ skips and says why, instead of failing on a difference that is not a change of t
 
 What is hashed, per run: every dataset of every snapshot (in gid order), /probes, /steps and
 /solver except the wall-clock timings (setup_time_s, solve_time_s), each as little-endian
-bytes with its name and shape, in sorted name order.
+bytes with its name and shape, in sorted name order; and the summary's case metrics (the
+validation modules' figures against the references) as canonical JSON.
 """
 import argparse
 import hashlib
@@ -50,8 +51,9 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1"}
 
 
-def hash_file(path):
-    """SHA-256 of the run's results in ``path`` (see the module docstring for what)."""
+def hash_file(path, summary=None):
+    """SHA-256 of the run's results in ``path`` and, if given, the metrics of its summary JSON
+    ``summary`` (see the module docstring for what)."""
     import h5py
     digest = hashlib.sha256()
 
@@ -74,6 +76,10 @@ def hash_file(path):
             for k in sorted(f[group]):
                 if k not in TIMINGS:
                     add(f"{group}/{k}", f[group][k][...])
+    if summary is not None:
+        with open(summary) as f:
+            metrics = json.load(f)["metrics"]
+        digest.update(json.dumps(metrics, sort_keys=True).encode())
     return digest.hexdigest()
 
 
@@ -90,7 +96,7 @@ def run_one(name, ranks, workdir):
     if r.returncode != 0:
         raise RuntimeError(f"{name} on {ranks} rank(s) failed (exit {r.returncode}):\n"
                            f"{r.stderr[-3000:]}")
-    return hash_file(out)
+    return hash_file(out, os.path.splitext(out)[0] + ".summary.json")
 
 
 def environment():

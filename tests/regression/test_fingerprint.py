@@ -27,13 +27,13 @@ def same_build():
 
 def changed(ranks, tmp_path):
     """The runs whose hash on ``ranks`` ranks differs from fingerprint.json."""
+    assert fingerprint.RUNS == EXPECTED["runs"], "the runs' arguments changed"
     got = fingerprint.compute((ranks,), workdir=str(tmp_path))
     return [k for k, v in got.items() if v != EXPECTED["hashes"][k]]
 
 
 def test_serial_fingerprint(tmp_path):
     same_build()
-    assert fingerprint.RUNS == EXPECTED["runs"], "the runs' arguments changed"
     assert changed(1, tmp_path) == [], "results changed bit for bit (see tests/fingerprint.py)"
 
 
