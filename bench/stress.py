@@ -8,10 +8,11 @@ step), and lost particles are at most 1 % of the fluid (volume within 1 %). Then
   no particle lost; largest speed of any step below 1e-3 sqrt(g h) (spurious flow); mean
   height of the free-surface particles within 0.1 dx of its start (surface drift).
 * jittered still water: no energy created, E(t) - E(0) <= 1e-3 of rho g A h / 2 (A the water's
-  area; E = kinetic + potential energy of the fluid particles); the last snapshot's 99th
+  area; E = kinetic + potential energy of the fluid particles at every step, from the /steps
+  energy budget, the energy of removed particles added back); the last snapshot's 99th
   percentile speed below 0.05 sqrt(g h) (the jitter relaxes, it does not grow).
-* dam break (fixed step sweep): no energy created, E(t) - E(0) <= 1 % of the potential energy
-  the collapse can release, rho g A (h - A / w) / 2.
+* dam break (fixed step sweep): no energy created, E(t) - E(0) + E_removed <= 1 % of the
+  potential energy the collapse can release, rho g A (h - A / w) / 2, at every step.
 * sloshing (fixed step sweep and 20 forcing periods): the walls feed energy in, so the bound is
   on speeds: the 99th percentile particle speed in every snapshot below 2 sqrt(g d), twice the
   long-wave speed of the fill (a runaway spray particle shows in u_max, reported, not here).
@@ -123,27 +124,35 @@ def scenarios(quick):
 
 
 def energies(path):
-    """Kinetic + potential energy per unit thickness of the fluid particles in every snapshot,
-    the 99th-percentile and largest speed, and the mean height of the free-surface particles."""
+    """The fluid's energy budget at every step from /steps (isph_petsc.energy): the time and
+    what the scheme created, E - E0 + E_removed - W [J/m] (removed particles and the walls'
+    and frame's work included), with E - E0 itself; from the snapshots, the 99th-percentile
+    and largest speed and the mean height of the free-surface particles."""
     with h5py.File(path) as f:
         rho0 = float(f["meta"].attrs["rho0"])
         dx = float(f["meta"].attrs["dx"])
-        out = {"time": [], "E": [], "p99": [], "umax": [], "surface": []}
+        out = {"p99": [], "umax": [], "surface": []}
         for k in sorted(f["snapshots"]):
             g = f["snapshots"][k]
             fl = g["kind"][...] == FLUID
             x, u = g["position"][...][fl], g["velocity"][...][fl]
-            m = rho0 * dx * dx
             speed = np.sqrt((u ** 2).sum(axis=1))
-            out["time"].append(float(g.attrs["time"]))
-            out["E"].append(float(m * np.sum(0.5 * speed ** 2 + G * x[:, 1])))
             out["p99"].append(float(np.percentile(speed, 99)))
             out["umax"].append(float(speed.max()))
             fs = g["free_surface"][...][fl].astype(bool)
             out["surface"].append(float(x[fs, 1].mean()) if fs.any() else math.nan)
         steps = f["steps"]
-        cn = steps["dt"][...] * steps["u_max"][...] / dx
-    return {k: np.array(v) for k, v in out.items()}, dx, rho0, cn
+        col = {k: steps[k][...] for k in ("time", "e_kinetic", "e_potential", "de_total",
+                                          "w_walls", "w_frame", "e_removed", "dt", "u_max")}
+        cn = col["dt"] * col["u_max"] / dx
+    e = col["e_kinetic"] + col["e_potential"]
+    e0 = e[0] - col["de_total"][0]
+    out = {k: np.array(v) for k, v in out.items()}
+    out["time"] = col["time"]
+    out["change"] = e - e0
+    out["created"] = (e - e0 + np.cumsum(col["e_removed"])
+                      - np.cumsum(col["w_walls"] + col["w_frame"]))
+    return out, dx, rho0, cn
 
 
 def judge_solver_failure(kind, rc, err, path):
@@ -226,7 +235,7 @@ def judge(kind, extra, rc, err, path):
         h = extra["h"]
         area = s["n_fluid"] * dx * dx
         scale = rho0 * G * area * h / 2
-        gain = float((e["E"] - e["E"][0]).max() / scale)
+        gain = float(max(e["created"].max(), 0.0) / scale)
         crit.append(("E(t) - E(0) <= 1e-3 rho g A h / 2", f"{gain:+.2e}", gain <= 1e-3))
         p99 = float(e["p99"][-1])
         crit.append(("last p99 speed < 0.05 sqrt(g h)", f"{p99 / math.sqrt(G * h):.2e} sqrt(g h)",
@@ -236,10 +245,11 @@ def judge(kind, extra, rc, err, path):
         h, l, w = extra["h"], extra["l"], extra["w"]
         area = l * h
         avail = rho0 * G * area * (h - area / w) / 2
-        gain = float((e["E"] - e["E"][0]).max() / avail)
-        crit.append(("E(t) - E(0) <= 1 % of the releasable energy", f"{gain:+.2e}", gain <= 0.01))
+        gain = float(max(e["created"].max(), 0.0) / avail)
+        crit.append(("E(t) - E(0) + E_removed <= 1 % of the releasable energy", f"{gain:+.2e}",
+                     gain <= 0.01))
         figs.update(energy_gain=gain, C_nominal=extra.get("C"),
-                    energy_left=float((e["E"][-1] - e["E"][0]) / avail))
+                    energy_left=float(e["change"][-1] / avail))
     elif kind == "slosh":
         d = extra["d"]
         p99 = float(e["p99"].max())

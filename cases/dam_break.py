@@ -142,7 +142,10 @@ def build(params, numerics):
             "h_requested": h_requested, "w": w, "tank_height": top,
             "probe_p1": [w, PROBE_HEIGHT * h], "time_scale_s": time_scale, "nx": nx, "ny": ny,
             "resolution": f"{min(nx, ny)}x{max(nx, ny)}", "front_shift_T": validation.FRONT_SHIFT,
-            "impact_level": validation.IMPACT_LEVEL}
+            "impact_level": validation.IMPACT_LEVEL,
+            # the potential energy the collapse can release [J/m]: the column against the
+            # same area spread over the tank, rho g A (h - A / w) / 2
+            "releasable_energy": rho0 * g * l * h * (h - l * h / w) / 2.0}
     metrics = functools.partial(validation.metrics, preset=params["preset"], l=l, h=h, rho0=rho0,
                                 g=g)
     return Scene(particles=particles, dx=dx, numerics=numerics, rho0=rho0, gravity=(0.0, -g),

@@ -38,6 +38,7 @@ class FigureRun:
         self.rho0 = float(self.meta.get("rho0", 1000.0))
         self.g = abs(json.loads(self.meta.get("gravity", "[0, -9.81]"))[1])
         self.info = json.loads(self.meta.get("info", "{}"))
+        self.time_scale = float(self.meta.get("time_scale", 1.0))
 
     @property
     def probes(self):
@@ -110,6 +111,43 @@ def probe_histories(run):
     ax.set_xlabel("t [s]")
     ax.legend()
     return [run.save(fig, "probes")]
+
+
+def energy_budget(run):
+    """The fluid's energy budget from /steps (isph_petsc.energy), as fractions of the run's
+    energy scale (/meta energy_scale): above, E - E0 (mechanical energy), the work W done on
+    the fluid (walls and frame) and what the scheme created, E - E0 + E_removed - W; below,
+    each stage's running total. [path of stem_energy.png], or [] without energy columns."""
+    steps = run.f.get("steps")
+    if steps is None or "e_kinetic" not in steps or steps["time"].size < 2:
+        return []
+    col = {k: steps[k][...] for k in steps}
+    scale = float(run.meta.get("energy_scale", 0.0)) or 1.0
+    t = col["time"] / run.time_scale
+    e = col["e_kinetic"] + col["e_potential"]
+    e0 = e[0] - col["de_total"][0]
+    work = np.cumsum(col["w_walls"] + col["w_frame"])
+    removed = np.cumsum(col["e_removed"])
+    fig, (top, bottom) = run.plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    top.plot(t, (e - e0) / scale, label="E - E0")
+    if np.any(work):
+        top.plot(t, work / scale, label="W (walls, frame)")
+    top.plot(t, (e - e0 + removed - work) / scale, "k", lw=1.5,
+             label="created: E - E0 + E_removed - W")
+    top.axhline(0.0, color="0.6", lw=0.6)
+    top.set_ylabel("energy / scale")
+    top.legend(fontsize=7)
+    top.set_title(f"{run.case}: energy budget (scale {scale:.4g} J/m: "
+                  f"{run.meta.get('energy_scale_from', '')})", fontsize=8)
+    for name in ("de_pressure", "de_viscosity", "de_shift", "de_wall_guard", "e_removed",
+                 "w_walls", "w_frame"):
+        if np.any(col[name]):
+            bottom.plot(t, np.cumsum(col[name]) / scale, label=name)
+    bottom.axhline(0.0, color="0.6", lw=0.6)
+    bottom.set_ylabel("running total / scale")
+    bottom.set_xlabel("t sqrt(g/L)" if run.time_scale != 1.0 else "t [s]")
+    bottom.legend(fontsize=7, ncol=2)
+    return [run.save(fig, "energy")]
 
 
 def snapshot_panels(run, depth, title, n_panels=6, clip_to_walls=False):

@@ -2,14 +2,15 @@
 
 Every file gets the pressure field of its last state (figures.pressure_field); then the case's
 own figures, found by the case's name in isph_petsc.validation (its module's FIGURES), or the
-probe histories (figures.probe_histories) for a case without one."""
+probe histories (figures.probe_histories) for a case without one; and the energy budget
+from /steps (figures.energy_budget)."""
 import os
 
 import h5py
 
 from . import validation
 from .config import ConfigError
-from .figures import FigureRun, pressure_field, probe_histories
+from .figures import FigureRun, energy_budget, pressure_field, probe_histories
 
 
 def case_figures(case):
@@ -24,7 +25,8 @@ def case_figures(case):
 def plot_file(path, out_dir=None):
     """Writes the figures of the HDF5 output ``path`` into ``out_dir`` (default: beside the
     file), each named after the file (stem_NAME.png), and returns their paths: the particles
-    of the last state coloured by pressure, then the case's figures (case_figures)."""
+    of the last state coloured by pressure, then the case's figures (case_figures), then the
+    energy budget (figures.energy_budget)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -38,4 +40,5 @@ def plot_file(path, out_dir=None):
         files = pressure_field(run)
         for draw in case_figures(run.case):
             files += draw(run)
+        files += energy_budget(run)
     return files

@@ -12,6 +12,7 @@ import numpy as np
 from . import __version__
 from . import checkpoint as ckpt
 from .config import ConfigError
+from .energy import energy_scale
 from .output import RunWriter, write_summary
 from .parallel import Decomposition
 from .paths import WriteError
@@ -186,6 +187,7 @@ class Run:
                 "time_scale": scene.time_scale, "t_end": scene.t_end,
                 "stages": self.stepper.stages, "free_surface_detector": scene.free_surface,
                 "info": scene.info}
+        meta["energy_scale"], meta["energy_scale_from"] = energy_scale(scene)
         if self.resume is not None:
             meta.update(self.resume.meta())
         return meta

@@ -30,6 +30,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from .energy import StepBudget
 from .free_surface import make_detector
 from .kernels.neighbours import neighbour_csr
 from .kernels.sph import KERNEL_IDS
@@ -320,8 +321,10 @@ class Stepper:
         acceleration[:] = self.g
         if self.scene.body_force is not None:
             # a frame acceleration (tank frame of a moving tank), at mid-step
-            acceleration += np.asarray(self.scene.body_force(time_now + 0.5 * dt), float)
+            step.frame_acc = np.asarray(self.scene.body_force(time_now + 0.5 * dt), float)
+            acceleration += step.frame_acc
         step.arrays.update(x_n=particles.x.copy(), u_n=particles.u.copy(), acc=acceleration)
+        budget = StepBudget(step)
         for stage in self.stage_objects:
             self.refresh([n for n in stage.needs if n in self._stale], step)
             step.refreshed = set()
@@ -333,8 +336,10 @@ class Stepper:
             self._stale.update(n for n in stage.writes if n not in step.refreshed)
             step.check(stage.name, stage.writes)
             step.info.update(stage.diagnostics(step))
+            budget.after(stage, step)
             if stop:
                 return state.last_stats
+        step.info.update(budget.finish(step))
         self.refresh([n for n in GHOST_FIELDS if n in self._stale], step)
         counts = step.counts
         if self.decomp.size > 1 and counts:     # the owned counts over the ranks, at once

@@ -9,6 +9,8 @@ changes:
 
     .venv/bin/python tests/fingerprint.py            # compute and compare (exit 1 on a change)
     .venv/bin/python tests/fingerprint.py --update   # write fingerprint.json anew
+    .venv/bin/python tests/fingerprint.py --without de_total ...   # the same hashes without
+                                       # new diagnostic columns: nothing else changed
 
 The hashes hold for one build of the stack (the versions and the CPU model are recorded beside
 them): another PETSc, numpy or numba, or another CPU, may round differently. The test then
@@ -51,9 +53,10 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1"}
 
 
-def hash_file(path, summary=None):
+def hash_file(path, summary=None, without=()):
     """SHA-256 of the run's results in ``path`` and, if given, the metrics of its summary JSON
-    ``summary`` (see the module docstring for what)."""
+    ``summary`` (see the module docstring for what), leaving out the /steps columns
+    ``without``."""
     import h5py
     digest = hashlib.sha256()
 
@@ -74,7 +77,7 @@ def hash_file(path, summary=None):
             if group not in f:
                 continue
             for k in sorted(f[group]):
-                if k not in TIMINGS:
+                if k not in TIMINGS and not (group == "steps" and k in without):
                     add(f"{group}/{k}", f[group][k][...])
     if summary is not None:
         with open(summary) as f:
@@ -83,8 +86,9 @@ def hash_file(path, summary=None):
     return digest.hexdigest()
 
 
-def run_one(name, ranks, workdir):
-    """Runs ``name`` of RUNS on ``ranks`` ranks through the command line; returns its hash."""
+def run_one(name, ranks, workdir, without=()):
+    """Runs ``name`` of RUNS on ``ranks`` ranks through the command line; returns its hash
+    (without the /steps columns ``without``)."""
     out = os.path.join(workdir, f"{name}_{ranks}.h5")
     cmd = [sys.executable, "-m", "isph_petsc", "run", *RUNS[name], "--output", out, "--quiet",
            "--checkpoint-interval", "0"]
@@ -96,7 +100,7 @@ def run_one(name, ranks, workdir):
     if r.returncode != 0:
         raise RuntimeError(f"{name} on {ranks} rank(s) failed (exit {r.returncode}):\n"
                            f"{r.stderr[-3000:]}")
-    return hash_file(out, os.path.splitext(out)[0] + ".summary.json")
+    return hash_file(out, os.path.splitext(out)[0] + ".summary.json", without)
 
 
 def environment():
@@ -107,7 +111,7 @@ def environment():
             "cpu_model": prov["cpu_model"]}
 
 
-def compute(ranks=(1, 2), names=None, workdir=None):
+def compute(ranks=(1, 2), names=None, workdir=None, without=()):
     """{"<name>@<ranks>": hash} for the runs ``names`` (default all) on each rank count. The
     serial runs go two at a time (this machine's 2 cores; each run is one process)."""
     from concurrent.futures import ThreadPoolExecutor
@@ -116,7 +120,7 @@ def compute(ranks=(1, 2), names=None, workdir=None):
         for n in ranks:
             todo = list(names or RUNS)
             with ThreadPoolExecutor(max_workers=max(1, (os.cpu_count() or 1) // n)) as pool:
-                for name, digest in zip(todo, pool.map(lambda k: run_one(k, n, tmp), todo)):
+                for name, digest in zip(todo, pool.map(lambda k: run_one(k, n, tmp, without), todo)):
                     out[f"{name}@{n}"] = digest
     return out
 
@@ -125,8 +129,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--update", action="store_true", help="write fingerprint.json anew")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--without", nargs="+", default=[], metavar="COLUMN",
+                    help="leave these /steps columns out: checks that a change which only adds "
+                         "diagnostic columns kept everything else bit for bit (compare against "
+                         "the hashes of the commit before it)")
     args = ap.parse_args(argv)
-    got = compute(tuple(args.ranks))
+    if args.update and args.without:
+        ap.error("--update hashes every column; --without is for comparing only")
+    got = compute(tuple(args.ranks), without=tuple(args.without))
     if args.update:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip()

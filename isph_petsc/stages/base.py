@@ -99,6 +99,7 @@ class Step:
         self.number = number
         self.time = time_now
         self.where = where            # "at step N, t = T s, " for the solver's messages
+        self.frame_acc = None         # a frame's body force [m/s^2] this step (tank frame)
         self.arrays = {}
         self.info = {}
         # this rank's counts of owned particles, summed at the end: every stage's declared

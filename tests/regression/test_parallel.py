@@ -75,16 +75,27 @@ def compare(tmp_path, args, H, dx):
             ref = max(float(np.nanmax(np.abs(x))), 1e-300)
             worst["probes"] = max(worst["probes"], float(np.nanmax(np.abs(x - y))) / ref)
         it1, it2 = f1["solver/iterations"][...], f2["solver/iterations"][...]
+        # the energy budget (isph_petsc.energy): sums of the same owned particles over the
+        # ranks, from fields that agree as above; bound 1e-8 of E0, where a particle counted
+        # twice (a ghost) or missed would show at the 1/N level
+        from isph_petsc.energy import COLUMNS
+        assert ("energy" in s1) == ("energy" in s2)        # none without a time step
+        e0 = abs(s1["energy"]["E0"]) if "energy" in s1 else 1.0
+        worst["energy"] = 0.0
+        for k in COLUMNS if "energy" in s1 else ():
+            worst["energy"] = max(worst["energy"], float(
+                np.max(np.abs(f1["steps"][k][...] - f2["steps"][k][...]))) / e0)
     print(f"{' '.join(args)}: 1 vs 2 ranks, max differences: position {worst['position']:.2e} m, "
           f"velocity {worst['velocity']:.2e} m/s, pressure {worst['pressure']:.2e} Pa "
           f"({worst['pressure'] / scale_p:.2e} rho g H), probes {worst['probes']:.2e} "
-          f"(relative); KSP iterations per solve, mean/max: 1 rank {it1.mean():.1f}/{it1.max()} "
+          f"(relative), energy budget {worst['energy']:.2e} E0; KSP iterations per solve, mean/max: 1 rank {it1.mean():.1f}/{it1.max()} "
           f"({s1['solver']['pc_type']}), 2 ranks {it2.mean():.1f}/{it2.max()} "
           f"({s2['solver']['pc_type']})")
     assert worst["position"] < 1e-9 * dx
     assert worst["velocity"] < 1e-9 * scale_u
     assert worst["pressure"] < 1e-8 * scale_p
     assert worst["probes"] < 1e-8
+    assert worst["energy"] < 1e-8
     return s1, s2
 
 

@@ -1,0 +1,88 @@
+"""The energy budget of dam break b against the time step, one candidate cause at a time
+(issue 17, item 2): every step's budget from /steps (isph_petsc.energy), not the snapshots.
+
+For each variant (the defaults, and the defaults with one option changed: the density term off
+or at the project-wide 0.01, shifting off, the wall guard's share read off the budget) and
+each fixed step dt* = dt sqrt(g/h) of the sweep, one run of preset b to t sqrt(g/h) = 8 gives
+
+  created_max   the largest E - E0 + E_removed - W over the run (what the scheme created),
+  left_end      E - E0 at the end (negative: dissipated),
+  and the run totals of the pressure's work, the shift's, the wall guard's and the viscous
+  work, each as a fraction of the releasable potential energy rho g A (h - A/w) / 2;
+
+the criterion of issue 17 is created_max <= 0.005 at every step, and left_end within 0.05
+across the time steps. A variant that changes a default is a measurement here, not a new
+default: a default changes only with every case rerun.
+
+    python bench/energy_study.py            # 20x40, dt* 0.004-0.064, four variants (~15 min)
+    python bench/energy_study.py --quick    # 10x20, dt* 0.008 and 0.032, two variants (~1 min)
+    python bench/energy_study.py --n 40     # another resolution (particles over the height)
+
+Writes bench/results/energy_study{,_quick}.{json,md}.
+"""
+import os
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+
+from harness import arg_parser, md_table, run_isph, write_results
+
+H = 0.6
+VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma", "0.01"],
+            "shifting 0": ["--shifting", "0"]}
+TERMS = ("de_pressure", "de_shift", "de_wall_guard", "de_viscosity")
+
+
+def one(variant, dt_star, n, workdir):
+    """One run: its budget figures, or its error."""
+    name = f"{variant.replace(' ', '_')}_{dt_star}"
+    run = run_isph(["dam_break", "--preset", "b", "--dx", repr(H / n), "--dt-star", str(dt_star),
+                    *VARIANTS[variant]], name, workdir, check=False)
+    row = {"variant": variant, "dt_star": dt_star, "n": n}
+    if run.returncode != 0:
+        return {**row, "error": (run.stderr.strip().splitlines() or ["?"])[-1]}
+    e = run.summary["energy"]
+    return {**row, "created_max": e["created_max_rel"], "created_max_t_star":
+            e["created_max_time"] / (H / 9.81) ** 0.5, "left_end": e["change_end_rel"],
+            **{t: e["stage_totals_rel"][t] for t in TERMS},
+            "pressure_gain_steps": e["pressure_gain_steps"], "steps": run.summary["steps"],
+            "density_error_rms_mean": run.summary["time_stepping"]["density_error_rms_mean"],
+            "wall_time_s": run.summary["wall_time_s"]}
+
+
+def table(rows):
+    """A markdown row per run."""
+    def f(r, k, fmt="{:+.4f}"):
+        return fmt.format(r[k]) if k in r else "-"
+    return md_table(["variant", "dt*", "created max", "at t*", "left at t* = 8", "pressure work",
+                     "shift", "wall guard", "viscous", "rho* rms", "note"],
+                    [[r["variant"], r["dt_star"], f(r, "created_max"),
+                      f(r, "created_max_t_star", "{:.2f}"), f(r, "left_end"),
+                      *(f(r, t) for t in TERMS), f(r, "density_error_rms_mean", "{:.3f}"),
+                      r.get("error", "")] for r in rows])
+
+
+def main():
+    ap = arg_parser(__doc__, quick="10x20, two time steps, two variants")
+    ap.add_argument("--n", type=int, default=None, help="particles over the column height")
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args()
+    n = a.n or (20 if a.quick else 40)
+    steps = (0.008, 0.032) if a.quick else (0.004, 0.008, 0.016, 0.032, 0.064)
+    variants = ("defaults", "gamma 0") if a.quick else tuple(VARIANTS)
+    jobs = [(v, s) for v in variants for s in steps]
+    with tempfile.TemporaryDirectory() as workdir, ThreadPoolExecutor(a.jobs) as pool:
+        rows = list(pool.map(lambda job: one(*job, n, workdir), jobs))
+    spread = {}
+    for v in variants:
+        left = [r["left_end"] for r in rows if r["variant"] == v and "left_end" in r]
+        spread[v] = max(left) - min(left) if left else None
+    md = (f"Dam break b at {n // 2}x{n} to t* = 8 (fractions of the releasable energy; "
+          "criterion: created max <= 0.005, left spread <= 0.05)\n\n" + table(rows) + "\n\n"
+          + md_table(["variant", "spread of 'left' over dt*"],
+                     [[v, "-" if s is None else f"{s:.3f}"] for v, s in spread.items()]))
+    write_results(a.out, "energy_study_quick" if a.quick else f"energy_study_{n // 2}x{n}"
+                  if a.n else "energy_study", {"rows": rows, "spread": spread, "n": n}, md)
+
+
+if __name__ == "__main__":
+    main()

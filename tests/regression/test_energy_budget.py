@@ -1,0 +1,68 @@
+"""The energy budget (isph_petsc.energy) of real runs through the command line: every /steps
+row closes (its stage columns and works add up to E^{n+1} - E^n), the summary agrees with the
+rows, a smooth piston-driven flow creates almost nothing beyond the piston's work, and still
+water creates nothing.
+
+Tolerances. Closure: the works are sums of the same per-particle terms as E itself, so a row
+closes to rounding in sums of ~1e3 terms of size E0/N: 1e-10 E0 (measured 1e-12 E0 on dam
+break b). Piston: the solitary wave's generation (ny 8, 1 s) is a smooth, non-breaking flow,
+where an energy-consistent scheme converts the piston's work into wave energy up to its
+discretisation error; measured |created| = 0.6 % of the work, bound 5 %: a wall-work formula
+with the wrong sign or a missing factor ds would be off by 100 % or more. Still water on a
+lattice: the spurious speeds are at the solver tolerance (1e-5 sqrt(g h)), so K and any
+created energy are below 1e-9 of rho g A h / 2; bound 1e-6."""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from isph_petsc.energy import COLUMNS
+
+
+def run(tmp_path, name, *args):
+    out = tmp_path / f"{name}.h5"
+    p = run_cli(["run", *args, "--output", str(out), "--quiet"])
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((tmp_path / f"{name}.summary.json").read_text())
+    with h5py.File(out) as f:
+        rows = {k: f["steps"][k][...] for k in COLUMNS + ("time",)}
+    return summary, rows
+
+
+def closes(summary, rows):
+    e0 = abs(summary["energy"]["E0"])
+    parts = (rows["de_viscosity"] + rows["de_pressure"] + rows["de_wall_guard"]
+             + rows["de_shift"] + rows["w_frame"] - rows["e_removed"])
+    assert np.max(np.abs(parts - rows["de_total"])) < 1e-10 * e0
+    e = rows["e_kinetic"] + rows["e_potential"]
+    assert e[-1] - (e[0] - rows["de_total"][0]) == pytest.approx(
+        summary["energy"]["E_end"] - summary["energy"]["E0"], abs=1e-10 * e0)
+
+
+@pytest.mark.parametrize("args", [
+    ["dam_break", "--dx", "0.06", "--t-end", "0.3"],
+    ["sloshing", "--ny", "8", "--frame", "tank", "--t-end", "0.3"],
+    ["sloshing", "--ny", "8", "--frame", "inertial", "--t-end", "0.3"],
+], ids=["dam_break", "sloshing_tank", "sloshing_inertial"])
+def test_every_row_closes(tmp_path, args):
+    s, rows = run(tmp_path, "r", *args)
+    closes(s, rows)
+    frame = args[-3] if "--frame" in args else None
+    assert np.any(rows["w_frame"]) == (frame == "tank")
+    assert np.any(rows["w_walls"]) == (frame == "inertial")
+
+
+def test_piston_work_becomes_wave_energy(tmp_path):
+    s, rows = run(tmp_path, "sw", "solitary_wave", "--ny", "8", "--t-end", "1.0")
+    closes(s, rows)
+    e = s["energy"]
+    assert e["work"] > 0.05 * e["scale"]              # the piston has pushed a wave in
+    assert abs(e["created_end"]) < 0.05 * e["work"]
+
+
+def test_still_water_creates_nothing(tmp_path):
+    s, rows = run(tmp_path, "still", "still_water", "--ny", "20", "--t-end", "0.5")
+    closes(s, rows)
+    assert s["energy"]["created_max_rel"] < 1e-6
