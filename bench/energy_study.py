@@ -14,9 +14,10 @@ the criterion of issue 17 is created_max <= 0.005 at every step, and left_end wi
 across the time steps. A variant that changes a default is a measurement here, not a new
 default: a default changes only with every case rerun.
 
-    python bench/energy_study.py            # 20x40, dt* 0.004-0.064, four variants (~15 min)
+    python bench/energy_study.py            # 40x80, dt* 0.004-0.064, four variants (~30 min)
     python bench/energy_study.py --quick    # 10x20, dt* 0.008 and 0.032, two variants (~1 min)
-    python bench/energy_study.py --n 40     # another resolution (particles over the height)
+    python bench/energy_study.py --n 20     # another resolution (n particles over the height,
+                                            # 2n across the column: here 20x40)
 
 Writes bench/results/energy_study{,_quick}.{json,md}.
 """
@@ -63,10 +64,11 @@ def table(rows):
 
 def main():
     ap = arg_parser(__doc__, quick="10x20, two time steps, two variants")
-    ap.add_argument("--n", type=int, default=None, help="particles over the column height")
+    ap.add_argument("--n", type=int, default=None,
+                    help="particles over the column height (default 40: 40x80)")
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
-    n = a.n or (20 if a.quick else 40)
+    n = a.n or (10 if a.quick else 40)
     steps = (0.008, 0.032) if a.quick else (0.004, 0.008, 0.016, 0.032, 0.064)
     variants = ("defaults", "gamma 0") if a.quick else tuple(VARIANTS)
     jobs = [(v, s) for v in variants for s in steps]
@@ -76,12 +78,13 @@ def main():
     for v in variants:
         left = [r["left_end"] for r in rows if r["variant"] == v and "left_end" in r]
         spread[v] = max(left) - min(left) if left else None
-    md = (f"Dam break b at {n // 2}x{n} to t* = 8 (fractions of the releasable energy; "
+    md = (f"Dam break b at {n}x{2 * n} to t* = 8 (fractions of the releasable energy; "
           "criterion: created max <= 0.005, left spread <= 0.05)\n\n" + table(rows) + "\n\n"
           + md_table(["variant", "spread of 'left' over dt*"],
                      [[v, "-" if s is None else f"{s:.3f}"] for v, s in spread.items()]))
-    write_results(a.out, "energy_study_quick" if a.quick else f"energy_study_{n // 2}x{n}"
-                  if a.n else "energy_study", {"rows": rows, "spread": spread, "n": n}, md)
+    stem = ("energy_study_quick" if a.quick else
+            f"energy_study_{n}x{2 * n}" if a.n and a.n != 40 else "energy_study")
+    write_results(a.out, stem, {"rows": rows, "spread": spread, "n": n}, md)
 
 
 if __name__ == "__main__":
