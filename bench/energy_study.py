@@ -1,20 +1,22 @@
 """The energy budget of dam break b against the time step, one candidate cause at a time
 (issue 17, item 2): every step's budget from /steps (isph_petsc.energy), not the snapshots.
 
-For each variant (the defaults, and the defaults with one option changed: the density term off
-or at the project-wide 0.01, shifting off, the wall guard's share read off the budget) and
+For each variant (the defaults, and the defaults with one option changed: the density term off,
+at the project-wide 0.01 or acting as a displacement, shifting off, the pairwise-symmetric
+pressure gradient; the wall guard's share is read off the budget) and
 each fixed step dt* = dt sqrt(g/h) of the sweep, one run of preset b to t sqrt(g/h) = 8 gives
 
   created_max   the largest E - E0 + E_removed - W over the run (what the scheme created),
   left_end      E - E0 at the end (negative: dissipated),
-  and the run totals of the pressure's work, the shift's, the wall guard's and the viscous
-  work, each as a fraction of the releasable potential energy rho g A (h - A/w) / 2;
+  and the run totals of the pressure's work, the density displacement's, the shift's, the wall
+  guard's and the viscous work, each as a fraction of the releasable potential energy
+  rho g A (h - A/w) / 2, and the Buchner impact time and plateau against the record;
 
 the criterion of issue 17 is created_max <= 0.005 at every step, and left_end within 0.05
 across the time steps. A variant that changes a default is a measurement here, not a new
 default: a default changes only with every case rerun.
 
-    python bench/energy_study.py            # 40x80, dt* 0.004-0.064, four variants (~30 min)
+    python bench/energy_study.py            # 40x80, dt* 0.004-0.064, four variants (~45 min)
     python bench/energy_study.py --quick    # 10x20, dt* 0.008 and 0.032, two variants (~1 min)
     python bench/energy_study.py --n 20     # another resolution (n particles over the height,
                                             # 2n across the column: here 20x40)
@@ -29,8 +31,9 @@ from harness import arg_parser, md_table, run_isph, write_results
 
 H = 0.6
 VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma", "0.01"],
-            "shifting 0": ["--shifting", "0"]}
-TERMS = ("de_pressure", "de_shift", "de_wall_guard", "de_viscosity")
+            "shifting 0": ["--shifting", "0"], "gradient symmetric": ["--gradient", "symmetric"],
+            "density position": ["--density-term", "position"]}
+TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")
 
 
 def one(variant, dt_star, n, workdir):
@@ -47,6 +50,10 @@ def one(variant, dt_star, n, workdir):
             **{t: e["stage_totals_rel"][t] for t in TERMS},
             "pressure_gain_steps": e["pressure_gain_steps"], "steps": run.summary["steps"],
             "density_error_rms_mean": run.summary["time_stepping"]["density_error_rms_mean"],
+            "impact_time_diff": run.summary["metrics"].get("impact_time_diff"),
+            "plateau_diff_rel": run.summary["metrics"].get("plateau_diff_rel"),
+            "u_max": run.summary["time_stepping"]["u_max"],
+            "lost": run.summary["time_stepping"]["lost_particles"],
             "wall_time_s": run.summary["wall_time_s"]}
 
 
@@ -55,10 +62,12 @@ def table(rows):
     def f(r, k, fmt="{:+.4f}"):
         return fmt.format(r[k]) if k in r else "-"
     return md_table(["variant", "dt*", "created max", "at t*", "left at t* = 8", "pressure work",
-                     "shift", "wall guard", "viscous", "rho* rms", "note"],
+                     "density move", "shift", "wall guard", "viscous", "rho* rms",
+                     "impact dt*", "plateau", "note"],
                     [[r["variant"], r["dt_star"], f(r, "created_max"),
                       f(r, "created_max_t_star", "{:.2f}"), f(r, "left_end"),
                       *(f(r, t) for t in TERMS), f(r, "density_error_rms_mean", "{:.3f}"),
+                      f(r, "impact_time_diff", "{:+.3f}"), f(r, "plateau_diff_rel", "{:+.3f}"),
                       r.get("error", "")] for r in rows])
 
 

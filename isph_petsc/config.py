@@ -37,6 +37,7 @@ NUMERICS_DEFAULTS = {
 # (COMMON_PARAMS) and scene.Scene: what a case that does not choose otherwise (its DEFAULTS) gets.
 RUN_DEFAULTS = {
     "gamma": 0.01,               # weight of the density term in the mixed source (seed Eq. 12)
+    "density_term": "velocity",  # the density term in the velocity (seed) or as a displacement
     "courant": 0.5,              # adaptive dt <= courant dx / |u|max
     "nu": 0.0,                   # kinematic viscosity [m^2/s]
     "shifting": 0.0,             # Lind et al. shifting coefficient A (0 = off)
@@ -127,6 +128,10 @@ COMMON_PARAMS = (
           choices=("quadratic", "linear", "shepard", "kernel")),
     Param("gamma", float, RUN_DEFAULTS["gamma"], "weight of the density term in the mixed "
           "source (seed Eq. 12)", minimum=0.0, maximum=0.3, min_inclusive=True),
+    Param("density_term", str, RUN_DEFAULTS["density_term"], "where the density term acts: in "
+          "the velocity (the seed's mixed source) or, solved apart, as a displacement of the "
+          "particles that changes no velocity (measured in docs/design_findings.md)",
+          choices=("velocity", "position")),
     Param("equilibrate", bool, NUMERICS_DEFAULTS["equilibrate"], "row equilibration before the "
           "KSP"),
     Param("centre", str, NUMERICS_DEFAULTS["centre"], "centre term of the Rankine rows: the "
@@ -146,7 +151,7 @@ COMMON_PARAMS = (
     Param("shifting", float, RUN_DEFAULTS["shifting"], "particle shifting coefficient A (Lind "
           "et al. 2012; 0 = off; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
     Param("gradient", str, RUN_DEFAULTS["gradient"], "pressure-gradient form of the correction "
-          "step", choices=("corrected", "mls")),
+          "step", choices=("corrected", "mls", "symmetric")),
     Param("free_slip", bool, RUN_DEFAULTS["free_slip"], "walls lend the fluid's tangential u* "
           "to the pressure source"),
     Param("clamp_negative_pressure", bool, RUN_DEFAULTS["clamp_negative_pressure"], "use "

@@ -8,6 +8,8 @@ so over predict and correct, exactly (to rounding):
   E_correct - E^n = dt sum m u_mid . (nu lap u)          de_viscosity  (viscous work)
                   - dt sum vol u_mid . grad p            de_pressure   (pressure work)
                   + dt sum m u_mid . a_frame             w_frame       (a tank frame's force)
+                  - sum m g . dr                         de_density    (--density-term
+                                                                         position's move dr)
 with gravity's exchange of K and P exact (the scheme integrates a constant force exactly).
 Both works are computed from the velocities: dt nu lap u = u* - u^n - dt (g + a_frame) and
 (dt/rho0) grad p = u* - u^{n+1} on the fluid. The stages after correct change E directly, and
@@ -37,7 +39,8 @@ import numpy as np
 
 from .particles import FLUID, WALL
 
-STAGE_COLUMNS = ("de_viscosity", "de_pressure", "de_wall_guard", "de_shift", "e_removed")
+STAGE_COLUMNS = ("de_viscosity", "de_pressure", "de_density", "de_wall_guard", "de_shift",
+                 "e_removed")
 WORK_COLUMNS = ("w_walls", "w_frame")
 STATE_COLUMNS = ("e_kinetic", "e_potential", "de_total", "de_projection")
 COLUMNS = STATE_COLUMNS + STAGE_COLUMNS + WORK_COLUMNS
@@ -73,8 +76,8 @@ class StepBudget:
         self.start = energy_of(particles, owned_fluid(particles), particles.u, particles.x,
                                self.rho0, self.g)
         self.after_correct = None
-        self.works = dict.fromkeys(("de_viscosity", "de_pressure", "w_frame", "w_walls",
-                                    "de_projection"), 0.0)
+        self.works = dict.fromkeys(("de_viscosity", "de_pressure", "de_density", "w_frame",
+                                    "w_walls", "de_projection"), 0.0)
         self.changes = []              # (stage name, E after it) for the MEASURED stages
 
     def after(self, stage, step):
@@ -102,6 +105,8 @@ class StepBudget:
         w["de_pressure"] = -work(ustar - u)
         if step.frame_acc is not None:
             w["w_frame"] = float(dt * np.dot(m, mid @ step.frame_acc))
+        if "density_shift" in arrays:
+            w["de_density"] = float(-np.dot(m, arrays["density_shift"][mask] @ self.g))
         w["de_projection"] = float(0.5 * np.dot(m, (u * u).sum(axis=1) - (ustar * ustar).sum(axis=1)))
         w["w_walls"] = self.wall_work(step)
         k, p = energy_of(particles, mask, particles.u, particles.x, self.rho0, self.g)
@@ -135,7 +140,8 @@ class StepBudget:
         row.update({n: float(v) for n, v in zip(names, total[4:4 + len(names)])})
         e_start, e_end = float(total[0] + total[1]), float(total[2] + total[3])
         energies = total[4 + len(names):]
-        before = e_start + row["de_viscosity"] + row["de_pressure"] + row["w_frame"]
+        before = (e_start + row["de_viscosity"] + row["de_pressure"] + row["de_density"]
+                  + row["w_frame"])
         for (name, _), e in zip(self.changes, energies):
             if name == "remove_lost":
                 row["e_removed"] = before - float(e)

@@ -139,7 +139,7 @@ def energy_budget(run):
     top.legend(fontsize=7)
     top.set_title(f"{run.case}: energy budget (scale {scale:.4g} J/m: "
                   f"{run.meta.get('energy_scale_from', '')})", fontsize=8)
-    for name in ("de_pressure", "de_viscosity", "de_shift", "de_wall_guard", "e_removed",
+    for name in ("de_pressure", "de_viscosity", "de_density", "de_shift", "de_wall_guard", "e_removed",
                  "w_walls", "w_frame"):
         if np.any(col[name]):
             bottom.plot(t, np.cumsum(col[name]) / scale, label=name)

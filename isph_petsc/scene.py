@@ -25,11 +25,12 @@ class Scene:
     gravity: tuple = (0.0, -9.81)              # [m/s^2]
     nu: float = RUN_DEFAULTS["nu"]             # kinematic viscosity [m^2/s]
     gamma: float = RUN_DEFAULTS["gamma"]       # density-term weight in the mixed source
+    density_term: str = RUN_DEFAULTS["density_term"]   # velocity (seed) | position
     t_end: float = 0.0                         # simulated time [s]
     free_surface: str = RUN_DEFAULTS["free_surface"]   # detector (free_surface.STRATEGIES)
     fixed_dt: Optional[float] = None           # constant time step [s]; None = adaptive
     courant: float = RUN_DEFAULTS["courant"]   # dt <= courant dx / |u|max when adaptive
-    gradient: str = RUN_DEFAULTS["gradient"]   # pressure gradient: corrected | mls
+    gradient: str = RUN_DEFAULTS["gradient"]   # pressure gradient: corrected | mls | symmetric
     free_slip: bool = RUN_DEFAULTS["free_slip"]   # walls lend the fluid's tangential u*
     clamp_negative_pressure: bool = RUN_DEFAULTS["clamp_negative_pressure"]   # p < 0 -> 0
     shifting: float = RUN_DEFAULTS["shifting"]    # Lind et al. coefficient A; 0 = no shifting
@@ -58,5 +59,5 @@ class Scene:
 def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:
     the physics and stage choices every case passes through unchanged."""
-    return {k: params[k] for k in ("nu", "gamma", "courant", "shifting", "gradient", "free_slip",
+    return {k: params[k] for k in ("nu", "gamma", "density_term", "courant", "shifting", "gradient", "free_slip",
                                    "clamp_negative_pressure", "free_surface")}

@@ -94,6 +94,31 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
 
 
 @njit(cache=True)
+def symmetric_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out):
+    """The pairwise-antisymmetric gradient grad f_i = sum_j V_j (f_i + f_j) grad_i W_ij
+    (Monaghan 1992): the negative adjoint, in the particle-volume inner product, of the
+    difference divergence div u_i = sum_j V_j (u_j - u_i) . grad_i W_ij, so the pressure's
+    work on the fluid is sum_i V_i p_i div u_i (no energy from the operators themselves), and
+    pair forces cancel (momentum). Not exact for a linear f on a disordered cloud (its
+    zeroth-order error is the price). out (n, 2) in [f]/m; rows without ``rows[i]`` untouched."""
+    for i in range(x.shape[0]):
+        if not rows[i]:
+            continue
+        gx = 0.0
+        gy = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
+            if c == 0.0:
+                continue
+            fs = f[j] + f[i]
+            gx += fs * c * rx
+            gy += fs * c * ry
+        out[i, 0] = gx
+        out[i, 1] = gy
+
+
+@njit(cache=True)
 def viscous_acceleration(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, nu, out):
     """Laminar viscous term (Morris et al. 1997): out_i = sum_j 2 nu V_j
     (x_ij . grad_i W_ij) / (r_ij^2 + 0.01 h^2) (u_i - u_j) [m/s^2] (nu [m^2/s], u [m/s], x, h

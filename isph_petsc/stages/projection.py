@@ -6,7 +6,7 @@ import numpy as np
 
 from ..kernels import rankine
 from ..kernels.free_surface import near_surface
-from ..kernels.gradients import corrected_gradient, mls_gradient
+from ..kernels.gradients import corrected_gradient, mls_gradient, symmetric_gradient
 from ..kernels.walls import free_slip_velocity
 from ..particles import DUMMY
 from ..pressure_system import assemble_pressure_system, pressure_of_particles
@@ -73,6 +73,7 @@ class PressureSolve(Stage):
     Faltinsen sloshing at ny 26: the first spike at 0.81 s with quadratic rows there)."""
     name = "pressure"
     needs = ("rho_src", "ustar_src", "free_surface")
+    makes = ("psi",)
     writes = ("p", "free_surface")
     likely_cause = ("a non-finite source term (velocities of the previous step) or an empty or "
                     "singular row in the pressure matrix")
@@ -84,11 +85,43 @@ class PressureSolve(Stage):
         return ("pressure_rows", "petsc_assembly", "ksp_solve")
 
     def run(self, step):
-        """Solves for p with the step's source and wall data."""
-        arrays = step.arrays
-        low_order = arrays["near"] if step.scene.numerics.surface_linear else None
-        solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"], step.scene.gamma,
-                       arrays["rho_src"], low_order)
+        """Solves for p with the step's source and wall data (and, with --density-term
+        position, the density potential psi apart)."""
+        arrays, scene = step.arrays, step.scene
+        low_order = arrays["near"] if scene.numerics.surface_linear else None
+        apart = scene.density_term == "position" and scene.gamma > 0.0
+        solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"],
+                       0.0 if apart else scene.gamma, arrays["rho_src"], low_order)
+        if apart:
+            density_potential(step, scene.gamma, arrays["rho_src"])
+
+
+def density_potential(step, gamma, rho_src):
+    """--density-term position: psi [Pa] from the last pressure system's matrix with the
+    density part of the mixed source alone, gamma (rho0 - rho*) R^2 / (4 dt^2) on the inner rows
+    (zero Neumann data, psi = 0 on the free surface, dummies = their parent). Correct moves the
+    fluid by dr = -(dt^2/rho0) grad psi, which does what the density term does to the density
+    (restores gamma of its error per step) without changing any velocity: dr is independent of
+    dt and its energy is potential only (booked as de_density). Sets step.arrays["psi"],
+    refreshed on the ghosts (collective)."""
+    particles, state, stepper, scene = step.particles, step.state, step.stepper, step.scene
+    system = state.last_system
+    rows = system.row_particle
+    inner = system.row_type[rows] == rankine.INNER
+    radius = np.where(inner, system.R[rows], 1.0)
+    b = gamma * (scene.rho0 - rho_src[rows]) * radius * radius / (4.0 * step.dt * step.dt)
+    if scene.numerics.equilibrate:
+        b = b * (-4.0 * scene.dx * scene.dx / (radius * radius))
+    rhs = np.where(inner, b, 0.0)
+    solution, stats = stepper.solver.solve(system.indptr, system.cols, system.vals, rhs,
+                                           system.row_start, system.n_global, where=step.where)
+    stepper.timer.add("petsc_assembly", stats.setup_time_s)
+    psi = np.zeros(len(particles))
+    psi[rows] = solution
+    dummies = np.flatnonzero(particles.kind[: particles.n_owned] == DUMMY)
+    psi[dummies] = psi[particles.parent[dummies]]
+    step.arrays["psi"] = psi
+    step.halo("psi")
 
 
 def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
@@ -122,7 +155,8 @@ def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
 
 class Correct(Stage):
     """u^{n+1} = u* - (dt/rho0) grad p (kernel-gradient corrected, at r*; or MLS with the
-    corrected gradient where the MLS fit falls back), r^{n+1} = r^n + dt/2 (u^n + u^{n+1});
+    corrected gradient where the MLS fit falls back; or the pairwise-symmetric form, the
+    negative adjoint of the difference divergence), r^{n+1} = r^n + dt/2 (u^n + u^{n+1});
     moving walls take U^{n+1}. Counts the gradients taken uncorrected (near-singular
     correction matrix)."""
     name = "correct"
@@ -141,7 +175,11 @@ class Correct(Stage):
         grad = np.zeros((len(particles), 2))
         uncorrected = np.zeros(1, np.int64)
         p_grad = np.maximum(particles.p, 0.0) if scene.clamp_negative_pressure else particles.p
-        if scene.gradient == "mls":
+        if scene.gradient == "symmetric":
+            symmetric_gradient(particles.x, particles.vol, p_grad, fluid, state.nbr[0],
+                               state.nbr[1], stepper.h, stepper.kernel, grad)
+            rows = np.zeros(len(particles), bool)
+        elif scene.gradient == "mls":
             fallback = np.zeros(len(particles), bool)
             mls_gradient(particles.x, particles.vol, p_grad, fluid, state.nbr[0], state.nbr[1],
                          stepper.h, stepper.kernel, grad, fallback)
@@ -152,9 +190,17 @@ class Correct(Stage):
             corrected_gradient(particles.x, particles.vol, p_grad, rows, state.nbr[0],
                                state.nbr[1], stepper.h, stepper.kernel, grad, uncorrected,
                                particles.n_owned)
+        if "psi" in arrays:          # --density-term position: the displacement, at r* too
+            grad_psi = np.zeros((len(particles), 2))
+            corrected_gradient(particles.x, particles.vol, arrays["psi"], fluid, state.nbr[0],
+                               state.nbr[1], stepper.h, stepper.kernel, grad_psi,
+                               np.zeros(1, np.int64), particles.n_owned)
+            arrays["density_shift"] = -(dt * dt / scene.rho0) * grad_psi
         particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
         particles.x[fluid] = (arrays["x_n"][fluid]
                               + 0.5 * dt * (arrays["u_n"][fluid] + particles.u[fluid]))
+        if "density_shift" in arrays:
+            particles.x[fluid] += arrays["density_shift"][fluid]
         for mask, _ in state.wall_groups:
             particles.u[mask] = arrays["wall_vel"][mask]   # the walls' U^{n+1} is next step's U^n
         step.count("uncorrected_gradients", int(uncorrected[0]))

@@ -151,3 +151,15 @@ def test_restart_equivalence_quick(tmp_path):
         if r["ranks"] == "1to1":          # (the no-restart 2-rank row is within rounding too)
             assert r["bitwise"], r
         assert r["dx_max_over_dx"] < 1e-9, r
+
+
+def test_energy_study_quick(tmp_path):
+    """The energy study's short version: every run completes and reports its budget (the
+    figures are the study's finding, not asserted), and the files name their commit."""
+    p = subprocess.run([sys.executable, "bench/energy_study.py", "--quick", "--out", str(tmp_path)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    data = json.loads((tmp_path / "energy_study_quick.json").read_text())
+    check_provenance(data["provenance"], "energy_study")
+    assert len(data["rows"]) == 4 and all("created_max" in r for r in data["rows"])
+    assert "| variant | dt* |" in (tmp_path / "energy_study_quick.md").read_text()

@@ -33,7 +33,7 @@ def run(tmp_path, name, *args):
 
 def closes(summary, rows):
     e0 = abs(summary["energy"]["E0"])
-    parts = (rows["de_viscosity"] + rows["de_pressure"] + rows["de_wall_guard"]
+    parts = (rows["de_viscosity"] + rows["de_pressure"] + rows["de_density"] + rows["de_wall_guard"]
              + rows["de_shift"] + rows["w_frame"] - rows["e_removed"])
     assert np.max(np.abs(parts - rows["de_total"])) < 1e-10 * e0
     e = rows["e_kinetic"] + rows["e_potential"]
@@ -43,12 +43,15 @@ def closes(summary, rows):
 
 @pytest.mark.parametrize("args", [
     ["dam_break", "--dx", "0.06", "--t-end", "0.3"],
+    ["dam_break", "--dx", "0.06", "--t-end", "0.3", "--density-term", "position"],
     ["sloshing", "--ny", "8", "--frame", "tank", "--t-end", "0.3"],
     ["sloshing", "--ny", "8", "--frame", "inertial", "--t-end", "0.3"],
-], ids=["dam_break", "sloshing_tank", "sloshing_inertial"])
+], ids=["dam_break", "dam_break_position", "sloshing_tank", "sloshing_inertial"])
 def test_every_row_closes(tmp_path, args):
     s, rows = run(tmp_path, "r", *args)
     closes(s, rows)
+    # the density term's displacement is booked only where it is asked for
+    assert np.any(rows["de_density"]) == ("position" in args)
     frame = args[-3] if "--frame" in args else None
     assert np.any(rows["w_frame"]) == (frame == "tank")
     assert np.any(rows["w_walls"]) == (frame == "inertial")

@@ -95,3 +95,27 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
                                     np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
                                     du2, 0) == 0
     assert np.array_equal(du, du2)          # the count does not change the update
+
+
+def test_symmetric_gradient_is_the_negative_adjoint_of_the_difference_divergence():
+    """sum_i V_i u_i . G_i p = -sum_i V_i p_i D_i u for any p, u on a jittered cloud (and so
+    the pressure's work is sum V p D u), with D_i u = sum_j V_j (u_j - u_i) . grad_i W_ij; and
+    the pair forces cancel: sum_i V_i G_i p = 0. Both hold to rounding."""
+    from isph_petsc.kernels.gradients import symmetric_gradient
+    from isph_petsc.kernels.sph import KERNEL_IDS, kernel_dwdr
+    x, vol, nbr, _ = cloud(jitter=0.3)
+    rng = np.random.default_rng(5)
+    p, u = rng.normal(size=len(x)), rng.normal(size=(len(x), 2))
+    grad = np.zeros((len(x), 2))
+    kernel = KERNEL_IDS["cubic"]
+    symmetric_gradient(x, vol, p, np.ones(len(x), bool), nbr[0], nbr[1], H, kernel, grad)
+    div = np.zeros(len(x))
+    for i in range(len(x)):
+        for j in nbr[1][nbr[0][i]:nbr[0][i + 1]]:
+            r = x[i] - x[j]
+            d = np.hypot(*r)
+            if d > 0:
+                div[i] += vol[j] * (u[j] - u[i]) @ (kernel_dwdr(kernel, d, H) * r / d)
+    lhs = np.sum(vol[:, None] * u * grad)
+    assert abs(lhs + np.sum(vol * p * div)) <= 1e-12 * np.sum(np.abs(vol[:, None] * u * grad))
+    assert np.abs((vol[:, None] * grad).sum(axis=0)).max() <= 1e-12 * np.abs(grad).sum() * DX * DX
