@@ -29,8 +29,10 @@ resolution, nothing tuned per record):
   solitary wave     incident crest at the flat-bed gauges within 6 % of the amplitude a (from a
                     sech^2 fit of each gauge record: single surface particles do not move it)
   Grilli shoaling   gauge peaks within 6 % of the record, phase aligned at the first gauge
-Every run also reports its health: Krylov failures, LU fallbacks, lost particles and the
-scheme's corrections (README, "Run counters").
+  energy (issue 17) dam break b creates at most 0.5 % of the releasable potential energy
+                    (max of E - E0 + E_removed - W over the run); the other runs report it
+Every run also reports its health: Krylov failures, LU fallbacks, lost particles, the
+scheme's corrections (README, "Run counters") and the energy left at the end.
 
 The checks are evaluated from what each run record keeps (its summary's metrics, the front
 errors at the data points), so ``--recheck`` can evaluate a level's stored runs again with this
@@ -68,6 +70,7 @@ FRONT_TOL, FRONT_T_MAX = 0.05, 3.0
 IMPACT_TOL, PLATEAU_TOL = 0.1, 0.10
 SLOSH_TOL, FALTINSEN_TOL, SOLITARY_TOL = 0.10, 0.10, 0.06
 STILL_TOL, ORDER_MIN = 0.01, 1.8
+ENERGY_TOL = 0.005        # issue 17: dam break b never creates more than 0.5 % of the releasable energy
 RUN_TIMEOUT_S = 6 * 3600  # a run still going after this is killed and reported as crashed
 L_A = 0.05715             # Martin & Moyce's a = 2.25 in (preset a)
 MM_1125 = "martin_moyce_1952_front_a1.125in.csv"
@@ -209,6 +212,9 @@ def extract(summary):
     keep["time_stepping"] = {k: s.get("time_stepping", {}).get(k)
                              for k in ("dt_min", "dt_max", "u_max", "lost_particles",
                                        "density_error_rms_mean", "density_error_max")}
+    energy = s.get("energy") or {}
+    keep["energy"] = {k: energy.get(k) for k in ("created_max_rel", "created_max_time",
+                                                 "change_end_rel", "scale_from")}
     keep["commit"] = s.get("provenance", {}).get("commit")
     keep["dirty"] = s.get("provenance", {}).get("dirty")
     return keep
@@ -360,6 +366,17 @@ def checks(rec):
         e = math.nan if e is None else e
         out.append(check("gauge peaks, max |model/record - 1|", f"<= {SOLITARY_TOL:g}", e,
                          e <= SOLITARY_TOL))
+    created = (s.get("energy") or {}).get("created_max_rel")
+    if created is not None:
+        # issue 17: energy the scheme created, E - E0 + E_removed - W at its largest, as a
+        # fraction of the releasable energy (dam break b, where issue 17 states 0.005) or of
+        # the case's energy scale (reported: moving walls feed energy in)
+        if kind == "wall_pressure":
+            out.append(check("energy created, max (E - E0 + E_removed - W) / releasable energy",
+                             f"<= {ENERGY_TOL:g}", created, created <= ENERGY_TOL))
+        else:
+            out.append(check("energy created, max (E - E0 + E_removed - W) / energy scale",
+                             "(reported)", created, None))
     vc = m.get("volume_change_rel")
     if vc is not None and vc != 0.0:
         out.append(check("fluid volume change (particles lost)", "(reported)", vc, None))
@@ -529,7 +546,7 @@ def health_table(runs):
         s = r.get("summary")
         if not s:
             extra = (f"{r.get('wall_time_s', 0):.0f}" if r.get("wall_time_s") else "")
-            rows.append([r["name"], str(r.get("commit", "—"))[:10], "—", "—", extra] + ["—"] * 6)
+            rows.append([r["name"], str(r.get("commit", "—"))[:10], "—", "—", extra] + ["—"] * 7)
             continue
         c, sol = s["corrections"], s["solver"]
         commit = str(s.get("commit") or "—")[:10] + (" (dirty)" if s.get("dirty") else "")
@@ -538,10 +555,12 @@ def health_table(runs):
                      sol["krylov_failures"], sol["direct_fallbacks"],
                      fmt(s["time_stepping"].get("lost_particles")),
                      c.get("wall_guard_moves", 0), c.get("shift_velocity_limited", 0),
-                     c.get("inner_to_interp", 0)])
+                     c.get("inner_to_interp", 0),
+                     fmt((s.get("energy") or {}).get("change_end_rel"))])
     return md_table(["run", "commit", "fluid particles", "time steps", "wall time [s]",
                      "Krylov failures", "LU fallbacks", "lost", "wall-guard moves",
-                     "shift velocity limited", "inner rows to interpolation"], rows)
+                     "shift velocity limited", "inner rows to interpolation",
+                     "E_end - E0 (of the energy scale)"], rows)
 
 
 def save(path, level, runs, invocations):

@@ -44,6 +44,7 @@ RUN_DEFAULTS = {
     "gradient": "corrected",     # pressure gradient of the correction step
     "free_slip": True,           # walls lend the fluid's tangential u* to the source
     "clamp_negative_pressure": False,
+    "check_projection": False,   # diagnostic: the Rankine divergence of u* and u^{n+1} per step
     "free_surface": "mixed",     # free-surface detector (free_surface.STRATEGIES)
 }
 
@@ -156,6 +157,11 @@ COMMON_PARAMS = (
           "to the pressure source"),
     Param("clamp_negative_pressure", bool, RUN_DEFAULTS["clamp_negative_pressure"], "use "
           "max(p, 0) in the pressure gradient"),
+    Param("check_projection", bool, RUN_DEFAULTS["check_projection"], "diagnostic: the "
+          "pressure equation's divergence of u* and of u^{n+1} (at the solve's positions) per "
+          "step in /steps (div_star_rms, div_new_rms, div_target_rms, div_ratio; costs about "
+          "another assembly "
+          "of the inner rows)"),
     Param("free_surface", str, RUN_DEFAULTS["free_surface"], "free-surface detector",
           choices=tuple(STRATEGIES)),
     Param("snapshot_every", float, None, "simulated time between particle snapshots [s] "

@@ -33,6 +33,7 @@ class Scene:
     gradient: str = RUN_DEFAULTS["gradient"]   # pressure gradient: corrected | mls | symmetric
     free_slip: bool = RUN_DEFAULTS["free_slip"]   # walls lend the fluid's tangential u*
     clamp_negative_pressure: bool = RUN_DEFAULTS["clamp_negative_pressure"]   # p < 0 -> 0
+    check_projection: bool = RUN_DEFAULTS["check_projection"]   # D u^{n+1} / D u* per step
     shifting: float = RUN_DEFAULTS["shifting"]    # Lind et al. coefficient A; 0 = no shifting
     # moving walls: boundaries.WallGroup objects (a mask over global ids and a motion law);
     # empty = fixed walls
@@ -60,4 +61,5 @@ def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:
     the physics and stage choices every case passes through unchanged."""
     return {k: params[k] for k in ("nu", "gamma", "density_term", "courant", "shifting", "gradient", "free_slip",
-                                   "clamp_negative_pressure", "free_surface")}
+                                   "clamp_negative_pressure", "check_projection",
+                                   "free_surface")}

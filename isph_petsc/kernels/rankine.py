@@ -85,6 +85,43 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
 
 
 @njit(cache=True)
+def rankine_divergence(n_owned, x, vol, row_type, R, u_a, u_b, nbr_ptr, nbr_idx, h, kernel,
+                       order, ntheta, low_order, out_a, out_b):
+    """The Rankine rows' discrete divergence of two velocity fields u_a and u_b [m/s] at the
+    owned rows of kind ``row_type`` == INNER: 4/R_i^2 times the velocity part of their source,
+    R_i/(2N) sum_k sum_j F_j(x_ik) u_j . e_k (1/s; the operator the pressure equation uses,
+    isph_r_method.md 2.3), into out_a and out_b (other entries untouched). For the projection
+    check: D u^{n+1} / D u* says how much of the divergence the step left."""
+    nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
+    cand, acc, F, M, a, q, Mp, rel, qc, Qc, pos = _workspaces(max_stencil, x.shape[0])
+    counts = np.zeros(N_COUNTS, np.int64)
+    inv_n = 1.0 / ntheta
+    for i in range(n_owned):
+        if row_type[i] != INNER:
+            continue
+        nc = _stencil(i, nbr_ptr, nbr_idx, cand, acc)
+        order_i = min(order, ORDER_LINEAR) if low_order[i] else order
+        prepare_candidates(x[i, 0], x[i, 1], cand, nc, x, h, rel, qc, Qc)
+        Ri = R[i]
+        sa = 0.0
+        sb = 0.0
+        for k in range(ntheta):
+            th = 2.0 * math.pi * (k + 0.5) * inv_n
+            ex = math.cos(th)
+            ey = math.sin(th)
+            mls_point(Ri * ex, Ri * ey, cand, nc, rel, qc, Qc, vol, h, kernel, order_i, F, M,
+                      a, Mp)
+            for s in range(nc):
+                f = F[s]
+                if f != 0.0:
+                    j = cand[s]
+                    sa += f * (u_a[j, 0] * ex + u_a[j, 1] * ey)
+                    sb += f * (u_b[j, 0] * ex + u_b[j, 1] * ey)
+        out_a[i] = 2.0 * sa * inv_n / Ri
+        out_b[i] = 2.0 * sb * inv_n / Ri
+
+
+@njit(cache=True)
 def _neumann_row(i, cand, nc, x, row_type, normal, h, kernel, acc):
     """Weighted least-squares n.grad p at wall particle i over fluid and wall neighbours within
     2h (dummies excluded). Returns False if the 2x2 moment matrix is singular."""

@@ -8,6 +8,7 @@ from ..kernels import rankine
 from ..kernels.free_surface import near_surface
 from ..kernels.gradients import corrected_gradient, mls_gradient, symmetric_gradient
 from ..kernels.walls import free_slip_velocity
+from ..kernels.mls import MLS_ORDERS
 from ..particles import DUMMY
 from ..pressure_system import assemble_pressure_system, pressure_of_particles
 from .base import Stage
@@ -161,6 +162,7 @@ class Correct(Stage):
     correction matrix)."""
     name = "correct"
     needs = ("p",)
+    makes = ("x_star",)
     counts = ("uncorrected_gradients",)
     writes = ("u", "x")
     likely_cause = ("a pressure gradient over a degenerate neighbourhood (a particle thrown out "
@@ -196,6 +198,8 @@ class Correct(Stage):
                                state.nbr[1], stepper.h, stepper.kernel, grad_psi,
                                np.zeros(1, np.int64), particles.n_owned)
             arrays["density_shift"] = -(dt * dt / scene.rho0) * grad_psi
+        if scene.check_projection:
+            arrays["x_star"] = particles.x.copy()     # the solve's positions, for the check
         particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
         particles.x[fluid] = (arrays["x_n"][fluid]
                               + 0.5 * dt * (arrays["u_n"][fluid] + particles.u[fluid]))
@@ -204,3 +208,53 @@ class Correct(Stage):
         for mask, _ in state.wall_groups:
             particles.u[mask] = arrays["wall_vel"][mask]   # the walls' U^{n+1} is next step's U^n
         step.count("uncorrected_gradients", int(uncorrected[0]))
+
+
+class ProjectionCheck(Stage):
+    """--check-projection (a diagnostic): the pressure equation's own discrete divergence D
+    (kernels.rankine.rankine_divergence, the velocity part of the inner rows' source) of the
+    source's u* and of u^{n+1}, both at the solve's positions r* with its rows, radii and
+    neighbour lists. Where the correction's gradient G matched the rows (D G = the Rankine
+    Laplacian), u^{n+1} would have exactly the divergence the mixed source asks for,
+    target = gamma D u* - gamma (rho0 - rho*) / (rho0 dt) (0 with gamma = 0); what is left,
+    D u^{n+1} - target, the next step's source sees again. Per step, RMS over the owned inner
+    rows [1/s]: div_star_rms, div_new_rms, div_target_rms, and div_ratio =
+    |D u^{n+1} - target| / |D u*| (0 for an exact projection)."""
+    name = "projection_check"
+    needs = ("u",)
+    likely_cause = "a non-finite velocity after the correction"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        """With --check-projection."""
+        return scene.check_projection
+
+    def run(self, step):
+        """Computes both divergences and the target; keeps their norms for diagnostics."""
+        particles, state, arrays, stepper, scene = (step.particles, step.state, step.arrays,
+                                                    step.stepper, step.scene)
+        system = state.last_system
+        n, owned = len(particles), particles.n_owned
+        d_star, d_new = np.zeros(n), np.zeros(n)
+        low = arrays["near"] if scene.numerics.surface_linear else np.zeros(n, bool)
+        rankine.rankine_divergence(owned, arrays["x_star"], particles.vol, system.row_type,
+                                   system.R, arrays["ustar_src"], particles.u, state.nbr[0],
+                                   state.nbr[1], stepper.h, stepper.kernel,
+                                   MLS_ORDERS[scene.numerics.mls], scene.numerics.n_theta, low,
+                                   d_star, d_new)
+        inner = np.flatnonzero(system.row_type[:owned] == rankine.INNER)
+        gamma = 0.0 if scene.density_term == "position" else scene.gamma
+        target = (gamma * d_star[inner]
+                  - gamma * (scene.rho0 - arrays["rho_src"][inner]) / (scene.rho0 * step.dt))
+        sums = step.decomp.allsum(np.array([np.sum(d_star[inner] ** 2),
+                                            np.sum(d_new[inner] ** 2), np.sum(target ** 2),
+                                            np.sum((d_new[inner] - target) ** 2),
+                                            float(inner.size)]))
+        rms = np.sqrt(sums[:4] / max(sums[4], 1.0))
+        self.values = {"div_star_rms": float(rms[0]), "div_new_rms": float(rms[1]),
+                       "div_target_rms": float(rms[2]),
+                       "div_ratio": float(rms[3] / rms[0]) if rms[0] > 0 else 0.0}
+
+    def diagnostics(self, step):
+        """div_star_rms, div_new_rms, div_target_rms [1/s] and div_ratio of the step."""
+        return dict(self.values)

@@ -69,3 +69,20 @@ def test_still_water_creates_nothing(tmp_path):
     s, rows = run(tmp_path, "still", "still_water", "--ny", "20", "--t-end", "0.5")
     closes(s, rows)
     assert s["energy"]["created_max_rel"] < 1e-6
+
+
+def test_projection_check_reports_and_changes_nothing(tmp_path):
+    """--check-projection adds the divergence columns (finite, non-negative) and leaves the run
+    bit for bit as it was: a diagnostic, not a stage of the scheme."""
+    args = ["dam_break", "--dx", "0.06", "--t-end", "0.2"]
+    _, plain = run(tmp_path, "plain", *args)
+    out = tmp_path / "checked.h5"
+    p = run_cli(["run", *args, "--check-projection", "true", "--output", str(out), "--quiet"])
+    assert p.returncode == 0, p.stderr
+    with h5py.File(out) as f:
+        steps = {k: f["steps"][k][...] for k in f["steps"]}
+    for k in ("div_star_rms", "div_new_rms", "div_target_rms", "div_ratio"):
+        assert np.all(np.isfinite(steps[k])) and np.all(steps[k] >= 0), k
+    assert np.all(steps["div_star_rms"] > 0)
+    for k in COLUMNS:
+        assert np.array_equal(steps[k], plain[k]), k

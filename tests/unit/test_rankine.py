@@ -93,3 +93,32 @@ def test_fused_classification_matches_reference():
         else:
             no_wl = rt.copy()
     assert np.count_nonzero(rt != no_wl) > 0
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_rankine_divergence_is_exact_for_linear_velocities(jitter):
+    """The projection check's D (rankine.rankine_divergence): the inner rows' source operator,
+    4/R^2 R/(2N) sum_k u(x_ik) . e_k, is exact for a linear u with quadratic (and linear) MLS,
+    which reproduces it at every circle point, and N >= 3 symmetric points: D u = du/dx + dv/dy
+    to rounding at every inner row, on a lattice and on a 20 %-jittered cloud."""
+    from isph_petsc import manufactured
+    from isph_petsc.kernels.mls import MLS_ORDERS
+    from isph_petsc.kernels.sph import KERNEL_IDS
+    from isph_petsc.pressure_system import Numerics, classify, neighbours
+    numerics = Numerics(centre="nodal", n_theta=4)
+    particles, interior = manufactured.build(20, jitter, seed=3)
+    dx = 1.0 / 20
+    nbr = neighbours(particles, numerics, dx)
+    row_type, radius = classify(particles, nbr, numerics, dx)
+    x = particles.x
+    u = np.column_stack([0.3 * x[:, 0] - 1.1 * x[:, 1] + 2.0, 0.7 * x[:, 0] + 0.5 * x[:, 1]])
+    zero = np.zeros_like(u)
+    d, d0 = np.zeros(len(x)), np.zeros(len(x))
+    for mls in ("quadratic", "linear"):
+        rankine.rankine_divergence(len(x), x, particles.vol, row_type, radius, u, zero, nbr[0],
+                                   nbr[1], numerics.h(dx), KERNEL_IDS["cubic"], MLS_ORDERS[mls],
+                                   4, np.zeros(len(x), bool), d, d0)
+        inner = row_type == rankine.INNER
+        assert inner.sum() > 200
+        assert np.abs(d[inner] - 0.8).max() < 1e-9
+        assert np.abs(d0[inner]).max() == 0.0
