@@ -24,7 +24,7 @@ and the row's other columns:
                  alone (an exact projection of u* removes energy, apart from what moving walls
                  give), logged as the issue asks; the pressure work above is the budget's term
   e_kinetic, e_potential  after the step; de_total = E^{n+1} - E^n (the sum of the stage
-                 columns and the works, minus e_removed).
+                 columns and w_frame, minus e_removed; the walls' work is inside de_pressure).
 In an exact incompressible projection the pressure work is the walls' work (grad p is
 orthogonal to divergence-free fields, p = 0 on the surface), so de_pressure - w_walls > 0 is
 energy the discrete operators create.
@@ -155,8 +155,9 @@ class StepBudget:
 
 def energy_scale(scene):
     """The energy scale [J/m] of ``scene`` and where it comes from: the case's
-    info["releasable_energy"] if it gives one, else the potential energy of the t = 0 fluid
-    above its lowest particle (every rank holds the whole built scene)."""
+    info["releasable_energy"] if it gives one, else the potential energy of the fluid above
+    its lowest particle. Call it on the built scene before the run moves anything (on one
+    rank the stepper moves the scene's own particle set): runner.Run keeps it in /meta."""
     releasable = scene.info.get("releasable_energy")
     if releasable:
         return float(releasable), "releasable potential energy (the case's)"

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
-from .energy import energy_scale, energy_summary
+from .energy import energy_summary
 from .petsc_setup import unused_options
 
 # What the scheme corrects or works around, counted per time step in /steps (every key in every
@@ -173,7 +173,10 @@ def build_summary(run, metrics):
         summary["time_stepping"] = time_stepping_summary(scene, record, corrections,
                                                          run.time_control.retry_half_dt)
     if record.step_rows:
-        summary["energy"] = energy_summary(record.step_rows, *energy_scale(scene))
+        # the scale of the t = 0 state, computed when the run was set up (on one rank the
+        # scene's particle set is the stepper's and has moved since)
+        summary["energy"] = energy_summary(record.step_rows, run.meta["energy_scale"],
+                                           run.meta["energy_scale_from"])
     if decomp.size > 1:
         summary["decomposition"] = {"axis": "xy"[decomp.axis], "rebuilds": decomp.rebuilds,
                                     "recuts": decomp.recuts,

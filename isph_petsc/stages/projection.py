@@ -99,12 +99,14 @@ class PressureSolve(Stage):
 
 def density_potential(step, gamma, rho_src):
     """--density-term position: psi [Pa] from the last pressure system's matrix with the
-    density part of the mixed source alone, gamma (rho0 - rho*) R^2 / (4 dt^2) on the inner rows
+    density part of the mixed source alone (the pressure solve then takes the divergence part
+    with weight 1, not the mixed source's 1 - gamma: both differ from the seed's form), gamma (rho0 - rho*) R^2 / (4 dt^2) on the inner rows
     (zero Neumann data, psi = 0 on the free surface, dummies = their parent). Correct moves the
     fluid by dr = -(dt^2/rho0) grad psi, which does what the density term does to the density
     (restores gamma of its error per step) without changing any velocity: dr is independent of
     dt and its energy is potential only (booked as de_density). Sets step.arrays["psi"],
-    refreshed on the ghosts (collective)."""
+    refreshed on the ghosts, and the step's psi_iterations, psi_krylov_failures and
+    psi_direct_fallbacks (collective)."""
     particles, state, stepper, scene = step.particles, step.state, step.stepper, step.scene
     system = state.last_system
     rows = system.row_particle
@@ -114,9 +116,15 @@ def density_potential(step, gamma, rho_src):
     if scene.numerics.equilibrate:
         b = b * (-4.0 * scene.dx * scene.dx / (radius * radius))
     rhs = np.where(inner, b, 0.0)
+    t = time.perf_counter()
     solution, stats = stepper.solver.solve(system.indptr, system.cols, system.vals, rhs,
                                            system.row_start, system.n_global, where=step.where)
     stepper.timer.add("petsc_assembly", stats.setup_time_s)
+    step.timed("ksp_solve", t + stats.setup_time_s)
+    # its own record (the step's solver counters are the pressure solve's)
+    step.info.update(psi_iterations=int(stats.iterations),
+                     psi_krylov_failures=int(not stats.krylov_converged),
+                     psi_direct_fallbacks=int(stats.direct_fallback))
     psi = np.zeros(len(particles))
     psi[rows] = solution
     dummies = np.flatnonzero(particles.kind[: particles.n_owned] == DUMMY)
@@ -219,7 +227,8 @@ class ProjectionCheck(Stage):
     target = gamma D u* - gamma (rho0 - rho*) / (rho0 dt) (0 with gamma = 0); what is left,
     D u^{n+1} - target, the next step's source sees again. Per step, RMS over the owned inner
     rows [1/s]: div_star_rms, div_new_rms, div_target_rms, and div_ratio =
-    |D u^{n+1} - target| / |D u*| (0 for an exact projection)."""
+    |D u^{n+1} - target| / |D u*| (0 for an exact projection; meaningless where D u* itself
+    is rounding, as in the first step from rest)."""
     name = "projection_check"
     needs = ("u",)
     likely_cause = "a non-finite velocity after the correction"
@@ -237,8 +246,12 @@ class ProjectionCheck(Stage):
         n, owned = len(particles), particles.n_owned
         d_star, d_new = np.zeros(n), np.zeros(n)
         low = arrays["near"] if scene.numerics.surface_linear else np.zeros(n, bool)
+        # u^{n+1} on the fluid; walls and dummies keep the values the source used (their
+        # velocities are boundary data, not projected)
+        u_new = arrays["ustar_src"].copy()
+        u_new[state.fluid] = particles.u[state.fluid]
         rankine.rankine_divergence(owned, arrays["x_star"], particles.vol, system.row_type,
-                                   system.R, arrays["ustar_src"], particles.u, state.nbr[0],
+                                   system.R, arrays["ustar_src"], u_new, state.nbr[0],
                                    state.nbr[1], stepper.h, stepper.kernel,
                                    MLS_ORDERS[scene.numerics.mls], scene.numerics.n_theta, low,
                                    d_star, d_new)

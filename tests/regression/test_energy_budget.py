@@ -10,7 +10,7 @@ where an energy-consistent scheme converts the piston's work into wave energy up
 discretisation error; measured |created| = 0.6 % of the work, bound 5 %: a wall-work formula
 with the wrong sign or a missing factor ds would be off by 100 % or more. Still water on a
 lattice: the spurious speeds are at the solver tolerance (1e-5 sqrt(g h)), so K and any
-created energy are below 1e-9 of rho g A h / 2; bound 1e-6."""
+created energy are below 1e-9 of rho g A h / 2; bound 1e-6 (the settling it loses, below 1e-3)."""
 import json
 
 import h5py
@@ -68,7 +68,11 @@ def test_piston_work_becomes_wave_energy(tmp_path):
 def test_still_water_creates_nothing(tmp_path):
     s, rows = run(tmp_path, "still", "still_water", "--ny", "20", "--t-end", "0.5")
     closes(s, rows)
+    # nothing created; what is lost is the lattice settling under its own weight (measured
+    # 1.9e-5: a fall of the whole water by 2e-4 dx), bounded by the stress suite's still-water
+    # energy bound, 1e-3 of rho g A h / 2
     assert s["energy"]["created_max_rel"] < 1e-6
+    assert abs(s["energy"]["change_end_rel"]) < 1e-3
 
 
 def test_projection_check_reports_and_changes_nothing(tmp_path):
@@ -82,7 +86,7 @@ def test_projection_check_reports_and_changes_nothing(tmp_path):
     with h5py.File(out) as f:
         steps = {k: f["steps"][k][...] for k in f["steps"]}
     for k in ("div_star_rms", "div_new_rms", "div_target_rms", "div_ratio"):
-        assert np.all(np.isfinite(steps[k])) and np.all(steps[k] >= 0), k
-    assert np.all(steps["div_star_rms"] > 0)
+        assert np.all(np.isfinite(steps[k])), k
+    assert np.all(steps["div_star_rms"] > 0)        # the collapse: u* is never solenoidal
     for k in COLUMNS:
         assert np.array_equal(steps[k], plain[k]), k

@@ -235,9 +235,11 @@ def test_disk_full_on_the_summary_leaves_no_half_file(tmp_path):
 def test_file_size_limit_of_the_kernel_stops_the_run_cleanly(tmp_path):
     """A real OS error (EFBIG from RLIMIT_FSIZE, no fault injection) in the growing output; the
     checkpoints stay below the limit. The limit is set once MPI is up (its shared memory
-    segments are larger)."""
+    segments are larger). 400 kB: the output reaches it after the first checkpoint (t = 0.07
+    s) and before the end; each /steps column is a chunked dataset of its own (the energy
+    budget's columns moved the first snapshot of this run past 300 kB)."""
     out = tmp_path / "x.h5"
-    p = subprocess.run([sys.executable, "-c", LIMITED, "300000", *BASE, "--t-end", "0.3",
+    p = subprocess.run([sys.executable, "-c", LIMITED, "400000", *BASE, "--t-end", "0.3",
                         "--output", str(out)], cwd=ROOT, capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 3, p.stderr

@@ -96,6 +96,8 @@ def compare(tmp_path, args, H, dx):
     assert worst["pressure"] < 1e-8 * scale_p
     assert worst["probes"] < 1e-8
     assert worst["energy"] < 1e-8
+    if "energy" in s1:     # the scale of the t = 0 state on both
+        assert s1["energy"]["scale"] == s2["energy"]["scale"]
     return s1, s2
 
 
@@ -120,6 +122,22 @@ def test_sloshing_one_and_two_ranks(tmp_path):
     """The seed's sloshing tank, moving walls (inertial frame): the tank and its dummies migrate
     between ranks as it sways."""
     compare(tmp_path, ["sloshing", "--ny", "10", "--t-end", "0.3"], 0.12, 0.012)
+
+
+@pytest.mark.slow
+def test_diagnostics_and_options_one_and_two_ranks(tmp_path):
+    """The moving walls' work, the density term as a displacement (its potential psi on the
+    ghosts) and the projection check (x_star, the u halo) agree between 1 and 2 ranks."""
+    s1, s2 = compare(tmp_path, ["sloshing", "--ny", "10", "--t-end", "0.1",
+                                "--density-term", "position", "--check-projection", "true"],
+                     0.12, 0.012)
+    with h5py.File(tmp_path / "one.h5") as f1, h5py.File(tmp_path / "two.h5") as f2:
+        # the first step starts from rest: D u* is rounding there and so is their ratio
+        moving = f1["steps"]["div_star_rms"][...] > 1e-6 * f1["steps"]["div_star_rms"][...].max()
+        for k in ("w_walls", "de_density", "div_star_rms", "div_new_rms", "div_ratio"):
+            a, b = f1["steps"][k][...][moving], f2["steps"][k][...][moving]
+            assert np.any(a != 0), k
+            assert np.allclose(a, b, rtol=1e-8, atol=1e-12 * np.abs(a).max()), k
 
 
 @pytest.mark.parametrize("pc", [["-pc_type", "ilu"], ["-pc_type", "ilu", "-pc_factor_levels", "1"],

@@ -122,3 +122,31 @@ def test_rankine_divergence_is_exact_for_linear_velocities(jitter):
         assert inner.sum() > 200
         assert np.abs(d[inner] - 0.8).max() < 1e-9
         assert np.abs(d0[inner]).max() == 0.0
+
+
+def test_rankine_divergence_is_the_assembled_source():
+    """The projection check's D is the operator the pressure equation uses: on the manufactured
+    problem's jittered cloud with a non-linear u*, gamma = 0 and no equilibration, the inner rows'
+    right-hand side is rho0/dt R_i^2/4 D u*_i (the Dirichlet columns carry p = 0), to rounding."""
+    from isph_petsc import manufactured
+    from isph_petsc.kernels.mls import MLS_ORDERS
+    from isph_petsc.kernels.sph import KERNEL_IDS
+    from isph_petsc.pressure_system import assemble_pressure_system
+    numerics = Numerics(centre="nodal", n_theta=4, equilibrate=False)
+    particles, _ = manufactured.build(16, 0.2, seed=4)
+    dx, rho0, dt = 1.0 / 16, 1000.0, 1e-3
+    nbr = neighbours(particles, numerics, dx)
+    x = particles.x
+    u = np.column_stack([np.sin(3 * x[:, 0]) * x[:, 1], np.cos(2 * x[:, 1]) + x[:, 0] ** 2])
+    system = assemble_pressure_system(particles, nbr, numerics, dx, rho0, u, np.zeros_like(u),
+                                      np.full(len(x), rho0), dt, gamma=0.0)
+    d, other = np.zeros(len(x)), np.zeros(len(x))
+    rankine.rankine_divergence(len(x), x, particles.vol, system.row_type, system.R, u, u,
+                               nbr[0], nbr[1], numerics.h(dx), KERNEL_IDS["cubic"],
+                               MLS_ORDERS[numerics.mls], numerics.n_theta,
+                               np.zeros(len(x), bool), d, other)
+    rows = system.row_particle
+    inner = system.row_type[rows] == rankine.INNER
+    assert inner.sum() > 100
+    expected = rho0 / dt * system.R[rows] ** 2 / 4 * d[rows]
+    assert np.allclose(system.rhs[inner], expected[inner], rtol=1e-10, atol=0.0)
