@@ -57,11 +57,9 @@ def energy_of(particles, mask, u, x, rho0, g):
             float(-np.dot(m, x[mask] @ g)))
 
 
-def owned_fluid(particles):
-    """Mask of the owned fluid particles."""
-    mask = particles.kind == FLUID
-    mask[particles.n_owned:] = False
-    return mask
+def owned_fluid(step):
+    """Mask of the step's owned fluid particles (the stepper's fluid mask, owned part)."""
+    return step.state.fluid & step.particles.owned_mask()
 
 
 class StepBudget:
@@ -73,12 +71,12 @@ class StepBudget:
         self.g = step.stepper.g
         self.rho0 = step.scene.rho0
         self.body = self.g + (step.frame_acc if step.frame_acc is not None else 0.0)
-        self.start = energy_of(particles, owned_fluid(particles), particles.u, particles.x,
+        self.start = energy_of(particles, owned_fluid(step), particles.u, particles.x,
                                self.rho0, self.g)
         self.after_correct = None
         self.works = dict.fromkeys(("de_viscosity", "de_pressure", "de_density", "w_frame",
                                     "w_walls", "de_projection"), 0.0)
-        self.changes = []              # (stage name, E after it) for the MEASURED stages
+        self.changes = []              # (stage name, K, P after it): correct, then MEASURED
 
     def after(self, stage, step):
         """Books what ``stage`` did to the fluid's mechanical energy."""
@@ -86,14 +84,13 @@ class StepBudget:
             self._correct(step)
         elif stage.name in MEASURED:
             particles = step.particles
-            k, p = energy_of(particles, owned_fluid(particles), particles.u, particles.x,
-                             self.rho0, self.g)
-            self.changes.append((stage.name, k + p))
+            self.changes.append((stage.name,) + energy_of(
+                particles, owned_fluid(step), particles.u, particles.x, self.rho0, self.g))
 
     def _correct(self, step):
         """The works of predict and correct (see the module docstring), from the velocities."""
         particles, arrays, dt = step.particles, step.arrays, step.dt
-        mask = owned_fluid(particles)
+        mask = owned_fluid(step)
         m = self.rho0 * particles.vol[mask]
         u_n, u, ustar = arrays["u_n"][mask], particles.u[mask], arrays["ustar"][mask]
         mid = 0.5 * (u_n + u)
@@ -109,8 +106,8 @@ class StepBudget:
             w["de_density"] = float(-np.dot(m, arrays["density_shift"][mask] @ self.g))
         w["de_projection"] = float(0.5 * np.dot(m, (u * u).sum(axis=1) - (ustar * ustar).sum(axis=1)))
         w["w_walls"] = self.wall_work(step)
-        k, p = energy_of(particles, mask, particles.u, particles.x, self.rho0, self.g)
-        self.changes.append(("correct", k + p))
+        self.changes.append(("correct",) + energy_of(particles, mask, particles.u, particles.x,
+                                                     self.rho0, self.g))
 
     @staticmethod
     def wall_work(step):
@@ -128,13 +125,12 @@ class StepBudget:
         return float(-step.dt * np.dot(particles.p[walls] * un, ds))
 
     def finish(self, step):
-        """The step's energy columns (COLUMNS), summed over the ranks (one reduction)."""
-        particles = step.particles
-        end = energy_of(particles, owned_fluid(particles), particles.u, particles.x, self.rho0,
-                        self.g)
+        """The step's energy columns (COLUMNS), summed over the ranks (one reduction). The
+        state after the last booked stage is the step's end: no later stage moves the fluid."""
+        end = self.changes[-1][1:]
         names = list(self.works)
         local = np.array(list(self.start) + list(end) + [self.works[n] for n in names]
-                         + [e for _, e in self.changes])
+                         + [k + p for _, k, p in self.changes])
         total = step.decomp.allsum(local) if step.decomp.size > 1 else local
         row = dict.fromkeys(COLUMNS, 0.0)
         row.update({n: float(v) for n, v in zip(names, total[4:4 + len(names)])})
@@ -142,7 +138,7 @@ class StepBudget:
         energies = total[4 + len(names):]
         before = (e_start + row["de_viscosity"] + row["de_pressure"] + row["de_density"]
                   + row["w_frame"])
-        for (name, _), e in zip(self.changes, energies):
+        for (name, _, _), e in zip(self.changes, energies):
             if name == "remove_lost":
                 row["e_removed"] = before - float(e)
             elif name != "correct":

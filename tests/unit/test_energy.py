@@ -27,7 +27,8 @@ def particles():
 def make_step(ps, frame=None):
     stepper = SimpleNamespace(g=G)
     return SimpleNamespace(particles=ps, stepper=stepper, scene=SimpleNamespace(rho0=RHO0),
-                           frame_acc=frame, arrays={}, dt=DT, decomp=Decomposition(None, 0.0))
+                           state=SimpleNamespace(fluid=ps.kind == FLUID), frame_acc=frame,
+                           arrays={}, dt=DT, decomp=Decomposition(None, 0.0))
 
 
 def stage(name):
@@ -91,6 +92,7 @@ def test_removed_energy():
     budget.after(stage("correct"), step)
     gone = sum(e for e in (0.5 * RHO0 * DX * DX * 1.0, RHO0 * DX * DX * 9.81 * 0.2))
     step.particles = ps.take(np.array([1, 2]))        # particle 0 (u = 1 m/s, y = 0.2 m) removed
+    step.state.fluid = step.particles.kind == FLUID   # as the stepper's masks follow it
     budget.after(stage("remove_lost"), step)
     row = budget.finish(step)
     assert row["e_removed"] == pytest.approx(gone, rel=1e-12)
