@@ -40,7 +40,11 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "density position": ["--density-term", "position"],
             "r_factor 0.75": ["--r-factor", "0.75"], "r_factor 1": ["--r-factor", "1.0"],
             "r_factor 1 + gamma 0": ["--r-factor", "1.0", "--gamma", "0"],
-            "r_factor 1 + density position": ["--r-factor", "1.0", "--density-term", "position"]}
+            "r_factor 1 + density position": ["--r-factor", "1.0", "--density-term", "position"],
+            "surface linear": ["--surface-mls", "linear"],
+            "surface linear + density position": ["--surface-mls", "linear", "--density-term",
+                                                  "position"],
+            "surface linear + r_factor 1": ["--surface-mls", "linear", "--r-factor", "1.0"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")
 
 
