@@ -22,6 +22,7 @@ default: a default changes only with every case rerun.
     python bench/energy_study.py --variants 'r_factor 0.75' 'r_factor 1'   # those two only
     python bench/energy_study.py --adaptive # the adaptive step, C 0.25-2, instead of fixed dt*
     python bench/energy_study.py --quick    # 10x20, dt* 0.008 and 0.032, two variants (~1 min)
+    python bench/energy_study.py --n 100 --dt-stars 0.008 --variants defaults   # one step
     python bench/energy_study.py --n 20     # another resolution (n particles over the height,
                                             # 2n across the column: here 20x40)
 
@@ -103,6 +104,9 @@ def main():
     ap.add_argument("--adaptive", action="store_true",
                     help="sweep the adaptive step's Courant number C over 0.25-2 (issue 17's "
                          "range) instead of the fixed dt*; results to energy_study_adaptive*")
+    ap.add_argument("--dt-stars", type=float, nargs="+", default=None, metavar="DT_STAR",
+                    help="run only these fixed steps (or Courant numbers with --adaptive); the "
+                         "results stem then names them")
     ap.add_argument("--variants", nargs="+", choices=tuple(VARIANTS), metavar="VARIANT",
                     help="run only these variants (quoted names, e.g. 'r_factor 1'); the "
                          "results then go to energy_study_<variants>.json/.md")
@@ -112,6 +116,8 @@ def main():
         steps = (0.5, 2.0) if a.quick else (0.25, 0.5, 1.0, 2.0)
     else:
         steps = (0.008, 0.032) if a.quick else (0.004, 0.008, 0.016, 0.032, 0.064)
+    if a.dt_stars and not a.quick:
+        steps = tuple(a.dt_stars)
     variants = (("defaults", "gamma 0") if a.quick else
                 tuple(a.variants) if a.variants else tuple(VARIANTS))
     jobs = [(v, s) for v in variants for s in steps]
@@ -120,7 +126,7 @@ def main():
     spread = {}
     for v in variants:
         left = [r["left_end"] for r in rows if r["variant"] == v and "left_end" in r]
-        spread[v] = max(left) - min(left) if left else None
+        spread[v] = max(left) - min(left) if len(left) > 1 else None   # one step: no spread
     md = (f"Dam break b at {n}x{2 * n} to t* = 8 (fractions of the releasable energy; "
           "criterion: created max <= 0.005, left spread <= 0.05"
           + ("; adaptive step, dt* is the run's mean" if a.adaptive else "") + ")\n\n"
@@ -130,7 +136,10 @@ def main():
     parts = (["energy_study"] + (["adaptive"] if a.adaptive else [])
              + (["quick"] if a.quick else [f"{n}x{2 * n}"] if a.n and a.n != 40 else [])
              + ([v.replace(" + ", "_").replace(" ", "").replace(".", "") for v in a.variants]
-                if a.variants and not a.quick else []))
+                if a.variants and not a.quick else [])
+             + ([("C" if a.adaptive else "dt")
+                 + "_".join(f"{x:g}".replace(".", "") for x in steps)]
+                if a.dt_stars and not a.quick else []))
     stem = "_".join(parts)
     write_results(a.out, stem, {"rows": rows, "spread": spread, "n": n, "adaptive": a.adaptive},
                   md)

@@ -39,17 +39,9 @@ class PressureSource(Stage):
         step.halo("near")
         arrays["rho_src"] = np.where(near, step.scene.rho0, state.rho_star)
         ustar = arrays["ustar"]
-        if stepper.has_walls and step.scene.free_slip:
-            ustar_src = np.empty_like(ustar)
-            free_slip_velocity(particles.x, state.plain_walls, particles.vol, particles.kind,
-                               particles.normal, ustar, state.nbr[0], state.nbr[1], stepper.h,
-                               stepper.kernel, ustar_src)
-            dummy = particles.kind == DUMMY
-            ustar_src[dummy] = ustar_src[particles.parent[dummy]]
-            arrays["ustar_src"] = ustar_src
+        arrays["ustar_src"] = source_velocity(step, ustar)
+        if arrays["ustar_src"] is not ustar:
             step.halo("ustar_src")
-        else:
-            arrays["ustar_src"] = ustar
 
     def diagnostics(self, step):
         """density_error_rms and density_error_max: rho*/rho0 - 1 of the owned fluid with a
@@ -63,6 +55,23 @@ class PressureSource(Stage):
         return {"density_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
                 "density_error_max": float(decomp.allmax(float(np.abs(error).max())
                                                          if error.size else 0.0))}
+
+
+def source_velocity(step, ustar):
+    """The u* the Rankine rows' source interpolates: with walls and free slip the walls lend
+    the fluid's tangential part (kernels.walls.free_slip_velocity; dummies copy their parent),
+    otherwise ``ustar`` itself (the same array). Linear in ustar (bench/projection_spectrum.py
+    builds the projection's map with it)."""
+    particles, state, stepper = step.particles, step.state, step.stepper
+    if not (stepper.has_walls and step.scene.free_slip):
+        return ustar
+    out = np.empty_like(ustar)
+    free_slip_velocity(particles.x, state.plain_walls, particles.vol, particles.kind,
+                       particles.normal, ustar, state.nbr[0], state.nbr[1], stepper.h,
+                       stepper.kernel, out)
+    dummy = particles.kind == DUMMY
+    out[dummy] = out[particles.parent[dummy]]
+    return out
 
 
 class PressureSolve(Stage):
