@@ -87,7 +87,7 @@ def step_label(r):
 def table(rows):
     """A markdown row per run."""
     def f(r, k, fmt="{:+.4f}"):
-        return fmt.format(r[k]) if k in r else "-"
+        return fmt.format(r[k]) if r.get(k) is not None else "-"   # None: not measured
     return md_table(["variant", "dt* (C)", "created max", "at t*", "left at t* = 8",
                      "pressure work", "density move", "shift", "wall guard", "viscous", "rho* rms",
                      "impact dt*", "plateau", "note"],
