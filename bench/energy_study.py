@@ -118,8 +118,9 @@ def main():
         steps = (0.5, 2.0) if a.quick else (0.25, 0.5, 1.0, 2.0)
     else:
         steps = (0.008, 0.032) if a.quick else (0.004, 0.008, 0.016, 0.032, 0.064)
-    if a.dt_stars and not a.quick:
-        steps = tuple(a.dt_stars)
+    chosen = None if a.quick else a.dt_stars      # --quick keeps its own steps
+    if chosen:
+        steps = tuple(chosen)
     variants = (("defaults", "gamma 0") if a.quick else
                 tuple(a.variants) if a.variants else tuple(VARIANTS))
     jobs = [(v, s) for v in variants for s in steps]
@@ -141,7 +142,7 @@ def main():
                 if a.variants and not a.quick else [])
              + ([("C" if a.adaptive else "dt")
                  + "_".join(f"{x:g}".replace(".", "") for x in steps)]
-                if a.dt_stars and not a.quick else []))
+                if chosen else []))
     stem = "_".join(parts)
     write_results(a.out, stem, {"rows": rows, "spread": spread, "n": n, "adaptive": a.adaptive},
                   md)

@@ -23,6 +23,7 @@ linear MLS in the inner rows within 2h of the free surface ('linear'). Writes
 bench/results/projection_spectrum{_quick,_<n>x<2n>}{_run_linear}.{json,md}.
 """
 import dataclasses
+import tempfile
 import time
 
 import numpy as np
@@ -39,12 +40,12 @@ def projection_map(step, surface_linear):
     from isph_petsc.kernels.gradients import corrected_gradient
     from isph_petsc.particles import DUMMY
     from isph_petsc.pressure_system import assemble_pressure_system
-    from isph_petsc.stages.projection import source_velocity
+    from isph_petsc.stages.projection import source_gamma, source_velocity
     particles, state, arrays, scene = step.particles, step.state, step.arrays, step.scene
     stepper = step.stepper
     numerics = dataclasses.replace(scene.numerics, surface_linear=surface_linear)
     low = arrays["near"] if surface_linear else None
-    gamma = 0.0 if (scene.density_term == "position" and scene.gamma > 0) else scene.gamma
+    gamma = source_gamma(scene)
     n = len(particles)
     fl = np.flatnonzero(state.fluid)
     nf = fl.size
@@ -124,8 +125,6 @@ def main():
                     help="the near-surface rows of the run that makes the configurations "
                          "(default: the code's default)")
     a = ap.parse_args()
-    import tempfile
-
     from isph_petsc import cli
     from isph_petsc.stages import projection
     n = a.n or (10 if a.quick else 20)
@@ -150,9 +149,11 @@ def main():
             "--quiet"]
     if a.run_surface_mls:
         args += ["--surface-mls", a.run_surface_mls]
-    with tempfile.TemporaryDirectory() as work:
-        code = cli.main(args + ["--output", f"{work}/run.h5"])
-    projection.Correct.run = original
+    try:
+        with tempfile.TemporaryDirectory() as work:
+            code = cli.main(args + ["--output", f"{work}/run.h5"])
+    finally:
+        projection.Correct.run = original
     if code not in (0, None):
         raise SystemExit(f"projection_spectrum: the run failed (exit {code})")
     md = (f"Dam break b at {n}x{2 * n}, dt* {a.dt_star}, the run's near-surface rows: "

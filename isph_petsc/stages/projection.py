@@ -57,6 +57,12 @@ class PressureSource(Stage):
                                                          if error.size else 0.0))}
 
 
+def source_gamma(scene):
+    """The density term's weight in the pressure solve's mixed source: the scene's gamma, or 0
+    with --density-term position (the density part is then solved apart, density_potential)."""
+    return 0.0 if scene.density_term == "position" else scene.gamma
+
+
 def source_velocity(step, ustar):
     """The u* the Rankine rows' source interpolates: with walls and free slip the walls lend
     the fluid's tangential part (kernels.walls.free_slip_velocity; dummies copy their parent),
@@ -99,10 +105,9 @@ class PressureSolve(Stage):
         position, the density potential psi apart)."""
         arrays, scene = step.arrays, step.scene
         low_order = arrays["near"] if scene.numerics.surface_linear else None
-        apart = scene.density_term == "position" and scene.gamma > 0.0
-        solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"],
-                       0.0 if apart else scene.gamma, arrays["rho_src"], low_order)
-        if apart:
+        solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"], source_gamma(scene),
+                       arrays["rho_src"], low_order)
+        if scene.density_term == "position" and scene.gamma > 0.0:
             density_potential(step, scene.gamma, arrays["rho_src"])
 
 
@@ -266,7 +271,7 @@ class ProjectionCheck(Stage):
                                    MLS_ORDERS[scene.numerics.mls], scene.numerics.n_theta, low,
                                    d_star, d_new)
         inner = np.flatnonzero(system.row_type[:owned] == rankine.INNER)
-        gamma = 0.0 if scene.density_term == "position" else scene.gamma
+        gamma = source_gamma(scene)
         target = (gamma * d_star[inner]
                   - gamma * (scene.rho0 - arrays["rho_src"][inner]) / (scene.rho0 * step.dt))
         sums = step.decomp.allsum(np.array([np.sum(d_star[inner] ** 2),
