@@ -24,7 +24,7 @@ resolution, nothing tuned per record):
   wall pressure     impact arrival within 0.1 t sqrt(g/h) and the plateau (t sqrt(g/h) 3.5-5.5)
                     within 10 % of Buchner (2002)
   seed sloshing     every interval between wall impacts after the start-up one within 10 % of
-                    the forcing period
+                    the forcing period (each impact timed at its arrival on the wall sensor)
   Faltinsen         gauge rms within 10 % of the record's, phase lag within 0.1 T
   solitary wave     incident crest at the flat-bed gauges within 6 % of the amplitude a (from a
                     sech^2 fit of each gauge record: single surface particles do not move it)

@@ -46,21 +46,33 @@ def smoothed(t, p, window=SMOOTH_S):
 
 
 def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
-    """Times [s] at which the smoothed p1/(rho g d) rises through ``level`` after a dry phase
-    (below level/5 for at least T0/4): the wall impacts. The intervals after the first
-    (start-up) one are compared with the forcing period T0 [s]."""
+    """The wall impacts on the smoothed p1/(rho g d): each is timed at its arrival, the time the
+    signal rises through the dry level (level/5) after a dry phase of at least T0/4, and counts
+    if the signal then reaches ``level`` before it is dry again. The intervals after the first
+    (start-up) one are compared with the forcing period T0 [s].
+
+    The arrival, not the crossing of ``level`` itself: at coarse resolution the first peak of an
+    impact is set by one or two particles and lands either side of ``level`` in runs that differ
+    only by rounding (seed preset, ny 8 and 10, 1 and 2 ranks: its third impact peaked at
+    0.41-0.48 and crossed ``level`` only with the run-up 0.25 s later, a 12-18 % interval
+    error; the arrivals of the same runs give 1.6-4 %)."""
     t = np.asarray(t, float)
     p_smooth = smoothed(t, p)
     out = {}
     if t.size < 10:
         return out
-    onsets, dry_since = [], None
+    dry_level = 0.2 * level
+    onsets, dry_since, rise = [], None, None
     for k in range(t.size):
-        if p_smooth[k] < 0.2 * level:
+        if p_smooth[k] < dry_level:
             dry_since = t[k] if dry_since is None else dry_since
-        elif p_smooth[k] >= level and dry_since is not None:
-            if t[k] - dry_since >= 0.25 * T0:
-                onsets.append(float(t[k]))
+            rise = None
+            continue
+        if rise is None:
+            rise = t[k]                  # the first sample above the dry level: the arrival
+        if p_smooth[k] >= level and dry_since is not None:
+            if rise - dry_since >= 0.25 * T0:
+                onsets.append(float(rise))
             dry_since = None
     out["p1_impact_times"] = onsets
     if len(onsets) >= 3:

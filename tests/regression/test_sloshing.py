@@ -163,6 +163,29 @@ def test_linear_sloshing_reference_solves_its_modal_equations():
         assert amp == pytest.approx(qs, rel=0.03)
 
 
+def test_impacts_are_timed_at_their_arrival():
+    """Synthetic p1/(rho g d) sampled at 1 ms: four wet phases every T0 = 1.5 s from t = 1.3 s,
+    each a ramp from 0 that wets the wall at its arrival; the third one's first peak (0.45)
+    stays below the impact level 0.5, which the run-up only reaches 0.25 s later, as in the
+    coarse seed runs. Every impact must be timed at its arrival (to the 0.05 s smoothing's
+    half width and the samples), and a short wet blip with no impact must not count."""
+    T0, dt = 1.5, 1e-3
+    t = np.arange(0.0, 6.5, dt)
+    p = np.zeros_like(t)
+    arrivals = [1.3, 2.8, 4.3, 5.8]
+    for k, ta in enumerate(arrivals):
+        s_ = t - ta
+        if k == 2:       # a first peak below the level, then the run-up
+            p += np.where((s_ > 0) & (s_ < 0.1), 4.5 * s_, 0.0)
+            p += np.where((s_ >= 0.1) & (s_ < 0.6), 0.45 + 0.6 * (s_ - 0.1) * (s_ > 0.25), 0.0)
+        else:
+            p += np.where((s_ > 0) & (s_ < 0.6), np.minimum(8.0 * s_, 0.9), 0.0)
+    p += np.where((t > 3.6) & (t < 3.62), 0.3, 0.0)          # a splash drop: wet, no impact
+    m = validation.impact_periodicity(t, p, T0)
+    assert m["p1_impact_times"] == pytest.approx(arrivals, abs=0.025 + 2 * dt)
+    assert m["p1_impact_interval_max_rel_err"] < 0.02
+
+
 @pytest.mark.slow
 def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
     """The seed's violent sloshing (a0 = 0.05 m, T0 = 1.5 s) at a coarse ny 8 over four wall
@@ -170,8 +193,10 @@ def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
     the forcing period (../shared/data/README.md, "Sloshing"); the criterion is the one
     bench/validate.py states for every resolution: each interval after the start-up one within
     10 % of T0 (the phase tolerance of the Faltinsen comparison, ACCEPT in
-    isph_petsc/validation/sloshing.py).
-    Measured here: 5.8 % at ny 8, 1.9 % at ny 10, 0.6 % at ny 50."""
+    isph_petsc/validation/sloshing.py), the impacts timed at their arrival.
+    Measured (AMD EPYC, 2 cores), over runs that differ only by rounding: 4.0 % at ny 8 and 3.6 %
+    at ny 10 on 1 rank, 1.6 % and 2.8 % on 2 ranks. (Timed at the crossing of the impact level
+    instead, the same runs gave 12-18 %: their third impact's first peak stayed just below it.)"""
     out = tmp_path / "seed.h5"
     p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "6", "--output", str(out),
                  "--quiet"])
