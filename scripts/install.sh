@@ -12,7 +12,7 @@ venv="$root/.venv"
 say() { [ -n "${ISPH_INSTALL_QUIET:-}" ] || echo "install: $*" >&2; }
 
 apt_pkgs=(python3-petsc4py python3-mpi4py python3-h5py python3-venv python3-matplotlib
-          python3-pytest openmpi-bin)
+          python3-pytest python3-pytest-xdist openmpi-bin)
 missing=()
 for p in "${apt_pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
