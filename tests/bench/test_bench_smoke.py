@@ -191,3 +191,17 @@ def test_projection_spectrum_quick(tmp_path):
     for r in rows:
         assert r["eigenvalues_at_1"] >= 2 * r["fluid"] - r["n_rows"], r
     assert "| step | t* |" in (tmp_path / "projection_spectrum_quick.md").read_text()
+
+
+def test_density_bias_quick(tmp_path):
+    """The summation-density bias figures on their small sample: the files name their commit
+    and carry every row, and a lattice stretched at constant area stays within 0.2 % of rho0
+    (the kernel sum's consistency at h = 1.3 dx; measured 0.01-0.10 %)."""
+    p = subprocess.run([sys.executable, "bench/density_bias.py", "--quick", "--out",
+                        str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    data = json.loads((tmp_path / "density_bias_quick.json").read_text())
+    check_provenance(data["provenance"], "density_bias")
+    assert [r["jitter"] for r in data["jitter"]] == [0.05, 0.1, 0.2]
+    assert all(abs(r["error"]) < 2e-3 for r in data["stretched"]), data["stretched"]
+    assert "Jittered lattice" in (tmp_path / "density_bias_quick.md").read_text()
