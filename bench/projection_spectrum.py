@@ -17,12 +17,15 @@ step's actual u*.
     python bench/projection_spectrum.py        # 20x40, dt* 0.004, steps 300 1500 1700 1900 (~5 min)
     python bench/projection_spectrum.py --run-surface-mls linear   # configurations of that run
     python bench/projection_spectrum.py --quick   # 10x20, two steps (~1 min)
+    python bench/projection_spectrum.py --run-surface-mls linear --dt-star 0.002 \
+        --steps 950 1050 1150 --run-args '--r-factor 1.0 --gamma 0'   # any run's configurations
 
 Row options compared on each configuration: quadratic MLS in every inner row ('same') and
 linear MLS in the inner rows within 2h of the free surface ('linear'). Writes
-bench/results/projection_spectrum{_quick,_<n>x<2n>}{_run_linear}.{json,md}.
+bench/results/projection_spectrum{_quick,_<n>x<2n>}{_run_linear}{_dt<dt*>}{_<run args>}.{json,md}.
 """
 import dataclasses
+import shlex
 import tempfile
 import time
 
@@ -124,6 +127,10 @@ def main():
     ap.add_argument("--run-surface-mls", choices=("same", "linear"), default=None,
                     help="the near-surface rows of the run that makes the configurations "
                          "(default: the code's default)")
+    ap.add_argument("--run-args", default="",
+                    help="further options of the run that makes the configurations, as one "
+                         "string (e.g. '--r-factor 1.0 --gamma 0'); the maps use the run's own "
+                         "numerics")
     a = ap.parse_args()
     from isph_petsc import cli
     from isph_petsc.stages import projection
@@ -149,6 +156,8 @@ def main():
             "--quiet"]
     if a.run_surface_mls:
         args += ["--surface-mls", a.run_surface_mls]
+    extra = shlex.split(a.run_args)
+    args += extra
     try:
         with tempfile.TemporaryDirectory() as work:
             code = cli.main(args + ["--output", f"{work}/run.h5"])
@@ -157,7 +166,9 @@ def main():
     if code not in (0, None):
         raise SystemExit(f"projection_spectrum: the run failed (exit {code})")
     md = (f"Dam break b at {n}x{2 * n}, dt* {a.dt_star}, the run's near-surface rows: "
-          f"{a.run_surface_mls or 'the default'}. The projection's map u* -> u^(n+1) held at "
+          f"{a.run_surface_mls or 'the default'}"
+          + (f", further options: `{a.run_args}`" if extra else "")
+          + f", steps {' '.join(map(str, steps))}. The projection's map u* -> u^(n+1) held at "
           "each step, for both choices of the near-surface rows (an exact projection: spectral "
           "radius 1, sigma_max 1, no growing block, ke ratio <= 1)\n\n"
           + md_table(["step", "t*", "rows near the surface", "spectral radius", "eigenvalues > "
@@ -170,9 +181,13 @@ def main():
                        f"{r['largest_block']:.4f}", f"{r['ke_ratio']:.5f}"] for r in rows]))
     parts = (["projection_spectrum"] + (["quick"] if a.quick else
                                          [f"{n}x{2 * n}"] if n != 20 else [])
-             + ([f"run_{a.run_surface_mls}"] if a.run_surface_mls else []))
+             + ([f"run_{a.run_surface_mls}"] if a.run_surface_mls else [])
+             + ([f"dt{a.dt_star:g}".replace(".", "")] if a.dt_star != 0.004 else [])
+             + (["".join(t.lstrip("-").replace("-", "").replace(".", "") for t in extra)]
+                if extra else []))
     write_results(a.out, "_".join(parts), {"rows": rows, "n": n, "dt_star": a.dt_star,
-                                           "run_surface_mls": a.run_surface_mls}, md)
+                                           "run_surface_mls": a.run_surface_mls,
+                                           "run_args": extra, "steps": steps}, md)
 
 
 if __name__ == "__main__":
