@@ -53,9 +53,9 @@ def impact_periodicity(t, p, T0, level=IMPACT_LEVEL):
 
     The arrival, not the crossing of ``level`` itself: at coarse resolution the first peak of an
     impact is set by one or two particles and lands either side of ``level`` in runs that differ
-    only by rounding (seed preset, ny 8 and 10, 1 and 2 ranks: its third impact peaked at
-    0.41-0.48 and crossed ``level`` only with the run-up 0.25 s later, a 12-18 % interval
-    error; the arrivals of the same runs give 1.6-4 %)."""
+    only by rounding (seed preset, ny 8 and 10, 1 and 2 ranks: in three of those four runs the
+    third impact peaked at 0.41-0.48 and crossed ``level`` only with the run-up 0.25 s later,
+    a 12-18 % interval error; the arrivals of all four give 1.6-4 %)."""
     t = np.asarray(t, float)
     p_smooth = smoothed(t, p)
     out = {}

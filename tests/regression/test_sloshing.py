@@ -196,7 +196,7 @@ def test_seed_sloshing_impacts_keep_the_forcing_period(tmp_path):
     isph_petsc/validation/sloshing.py), the impacts timed at their arrival.
     Measured (AMD EPYC, 2 cores), over runs that differ only by rounding: 4.0 % at ny 8 and 3.6 %
     at ny 10 on 1 rank, 1.6 % and 2.8 % on 2 ranks. (Timed at the crossing of the impact level
-    instead, the same runs gave 12-18 %: their third impact's first peak stayed just below it.)"""
+    instead, three of them gave 12-18 %: their third impact's first peak stayed just below it.)"""
     out = tmp_path / "seed.h5"
     p = run_cli(["run", "sloshing", "--ny", "8", "--t-end", "6", "--output", str(out),
                  "--quiet"])
