@@ -168,7 +168,7 @@ def test_impacts_are_timed_at_their_arrival():
     each a ramp from 0 that wets the wall at its arrival; the third one's first peak (0.45)
     stays below the impact level 0.5, which the run-up only reaches 0.25 s later, as in the
     coarse seed runs. Every impact must be timed at its arrival (to the 0.05 s smoothing's
-    half width and the samples), and a short wet blip with no impact must not count."""
+    half width and two samples), and a short wet blip with no impact must not count."""
     T0, dt = 1.5, 1e-3
     t = np.arange(0.0, 6.5, dt)
     p = np.zeros_like(t)
@@ -182,8 +182,10 @@ def test_impacts_are_timed_at_their_arrival():
             p += np.where((s_ > 0) & (s_ < 0.6), np.minimum(8.0 * s_, 0.9), 0.0)
     p += np.where((t > 3.6) & (t < 3.62), 0.3, 0.0)          # a splash drop: wet, no impact
     m = validation.impact_periodicity(t, p, T0)
-    assert m["p1_impact_times"] == pytest.approx(arrivals, abs=0.025 + 2 * dt)
-    assert m["p1_impact_interval_max_rel_err"] < 0.02
+    tol = validation.SMOOTH_S / 2 + 2 * dt          # the running mean's half width, 2 samples
+    assert m["p1_impact_times"] == pytest.approx(arrivals, abs=tol)
+    # the intervals follow: each within two arrivals' tolerance of T0 (the crossing gives 17 %)
+    assert m["p1_impact_interval_max_rel_err"] <= 2 * tol / T0
 
 
 @pytest.mark.slow
