@@ -49,6 +49,12 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + gamma 0": ["--surface-mls", "linear", "--gamma", "0"],
             "surface linear + r_factor 1 + gamma 0": ["--surface-mls", "linear", "--r-factor",
                                                       "1.0", "--gamma", "0"],
+            "continuity": ["--density-estimator", "continuity"],
+            "surface linear + continuity": ["--surface-mls", "linear", "--density-estimator",
+                                            "continuity"],
+            "surface linear + r_factor 1 + continuity": ["--surface-mls", "linear", "--r-factor",
+                                                         "1.0", "--density-estimator",
+                                                         "continuity"],
             "free slip off": ["--free-slip", "false"],
             "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")

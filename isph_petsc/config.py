@@ -38,6 +38,7 @@ NUMERICS_DEFAULTS = {
 RUN_DEFAULTS = {
     "gamma": 0.01,               # weight of the density term in the mixed source (seed Eq. 12)
     "density_term": "velocity",  # the density term in the velocity (seed) or as a displacement
+    "density_estimator": "summation",  # rho* of the density term: kernel sum | continuity
     "courant": 0.5,              # adaptive dt <= courant dx / |u|max
     "nu": 0.0,                   # kinematic viscosity [m^2/s]
     "shifting": 0.0,             # Lind et al. shifting coefficient A (0 = off)
@@ -133,6 +134,11 @@ COMMON_PARAMS = (
           "the velocity (the seed's mixed source) or, solved apart, as a displacement of the "
           "particles that changes no velocity (measured in docs/design_findings.md)",
           choices=("velocity", "position")),
+    Param("density_estimator", str, RUN_DEFAULTS["density_estimator"], "the density the "
+          "density term reads: the kernel summation at r* (biased high by disorder, "
+          "bench/density_bias.py) or a density carried by each particle from the discrete "
+          "continuity equation (the corrected divergence of its velocity)",
+          choices=("summation", "continuity")),
     Param("equilibrate", bool, NUMERICS_DEFAULTS["equilibrate"], "row equilibration before the "
           "KSP"),
     Param("centre", str, NUMERICS_DEFAULTS["centre"], "centre term of the Rankine rows: the "

@@ -26,6 +26,7 @@ class Scene:
     nu: float = RUN_DEFAULTS["nu"]             # kinematic viscosity [m^2/s]
     gamma: float = RUN_DEFAULTS["gamma"]       # density-term weight in the mixed source
     density_term: str = RUN_DEFAULTS["density_term"]   # velocity (seed) | position
+    density_estimator: str = RUN_DEFAULTS["density_estimator"]   # summation | continuity
     t_end: float = 0.0                         # simulated time [s]
     free_surface: str = RUN_DEFAULTS["free_surface"]   # detector (free_surface.STRATEGIES)
     fixed_dt: Optional[float] = None           # constant time step [s]; None = adaptive
@@ -60,6 +61,6 @@ class Scene:
 def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:
     the physics and stage choices every case passes through unchanged."""
-    return {k: params[k] for k in ("nu", "gamma", "density_term", "courant", "shifting", "gradient", "free_slip",
+    return {k: params[k] for k in ("nu", "gamma", "density_term", "density_estimator", "courant", "shifting", "gradient", "free_slip",
                                    "clamp_negative_pressure", "check_projection",
                                    "free_surface")}

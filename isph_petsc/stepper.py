@@ -103,6 +103,12 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         # the same on every rank (the stage list must be): from the scene's global counts
         self.has_walls = bool(self.decomp.allmax(int(np.any(particles.kind == WALL))))
+        if scene.density_estimator == "continuity":
+            rho = particles.rho[particles.kind == FLUID]
+            if not np.all(np.isfinite(rho) & (rho > 0.0)):
+                raise ValueError("--density-estimator continuity carries each fluid particle's "
+                                 "density, but this scene's particles have a zero or non-finite "
+                                 "density: build them with rho = rho0 (geometry.lattice_fill)")
         self.state = StepState(particles=particles,
                                x_wall0=particles.x.copy() if x_wall0 is None else x_wall0)
         self.masks()

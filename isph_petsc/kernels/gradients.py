@@ -94,6 +94,42 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
 
 
 @njit(cache=True)
+def corrected_divergence(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, out):
+    """div u_i = tr(B_i^{-1} sum_j V_j grad_i W_ij (x) (u_j - u_i)) [1/s] (u [m/s], x, h [m],
+    vol [m^2]): the trace of the kernel-corrected velocity gradient (corrected_gradient's B_i,
+    the uncorrected sum where det(B_i) <= MIN_CORRECTION_DET), exact for a linear u also in a
+    truncated support, so it reads no divergence from the particles' disorder. Rows without
+    ``rows[i]`` are left untouched."""
+    for i in range(x.shape[0]):
+        if not rows[i]:
+            continue
+        sxx = 0.0         # d u_x / d x, uncorrected sums: s_ab = sum V c (u_j - u_i)_a r_b
+        sxy = 0.0
+        syx = 0.0
+        syy = 0.0
+        b00 = 0.0
+        b01 = 0.0
+        b11 = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[s]
+            c, rx, ry = pair_gradient(x, vol, i, j, h, kernel)
+            if c == 0.0:
+                continue
+            dux = u[j, 0] - u[i, 0]
+            duy = u[j, 1] - u[i, 1]
+            sxx += dux * c * rx
+            sxy += dux * c * ry
+            syx += duy * c * rx
+            syy += duy * c * ry
+            b00 -= c * rx * rx
+            b01 -= c * rx * ry
+            b11 -= c * ry * ry
+        gxx, _, _ = solve_correction(b00, b01, b11, sxx, sxy, MIN_CORRECTION_DET)
+        _, gyy, _ = solve_correction(b00, b01, b11, syx, syy, MIN_CORRECTION_DET)
+        out[i] = gxx + gyy
+
+
+@njit(cache=True)
 def symmetric_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out):
     """The pairwise-antisymmetric gradient grad f_i = sum_j V_j (f_i + f_j) grad_i W_ij
     (Monaghan 1992): the negative adjoint, in the particle-volume inner product, of the

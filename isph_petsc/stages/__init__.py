@@ -11,11 +11,11 @@ from .checks import DomainCheck, Probes, RemoveLost
 from .corrections import Shift, WallGuard
 from .fields import Density, FreeSurface, Neighbours
 from .motion import MoveWalls, Predict, Redistribute, Viscosity
-from .projection import Correct, PressureSolve, PressureSource, ProjectionCheck
+from .projection import Continuity, Correct, PressureSolve, PressureSource, ProjectionCheck
 
 STAGES = (Viscosity, Predict, MoveWalls, Redistribute, Neighbours, Density, FreeSurface,
-          PressureSource, PressureSolve, Correct, ProjectionCheck, WallGuard, Shift, DomainCheck,
-          Probes, RemoveLost)
+          PressureSource, PressureSolve, Correct, ProjectionCheck, Continuity, WallGuard, Shift,
+          DomainCheck, Probes, RemoveLost)
 
 
 def stages_for(scene, stepper):

@@ -22,7 +22,7 @@ and implements ``run(step)`` (True ends the step early, on every rank together) 
 has any, ``diagnostics(step) -> dict``: per-step figures (counts of corrections made, a change
 of energy) that go into the step's row of /steps.
 
-Field names: x, u, p, free_surface (the particle set), rho_star (the stepper's state),
+Field names: x, u, p, free_surface, rho (the particle set), rho_star (the stepper's state),
 x_n, u_n and acc (the step's start: positions, velocities, body acceleration), and the arrays
 the stages make (``makes``: ustar, wall_vel, near, ustar_src, ...). The stepper checks every
 name a stage needs or writes when it builds the list (check_names).
@@ -32,7 +32,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-PARTICLE_FIELDS = ("x", "u", "p", "free_surface")
+PARTICLE_FIELDS = ("x", "u", "p", "free_surface", "rho")
 STEP_START = ("x_n", "u_n", "acc")      # the arrays every step starts with (Stepper.advance)
 
 

@@ -6,7 +6,8 @@ import numpy as np
 
 from ..kernels import rankine
 from ..kernels.free_surface import near_surface
-from ..kernels.gradients import corrected_gradient, mls_gradient, symmetric_gradient
+from ..kernels.gradients import (corrected_divergence, corrected_gradient, mls_gradient,
+                                 symmetric_gradient)
 from ..kernels.walls import free_slip_velocity
 from ..kernels.mls import MLS_ORDERS
 from ..particles import DUMMY
@@ -37,11 +38,15 @@ class PressureSource(Stage):
                      state.nbr[1], 2.0 * stepper.h, near)
         arrays["near"] = near
         step.halo("near")
-        arrays["rho_src"] = np.where(near, step.scene.rho0, state.rho_star)
         ustar = arrays["ustar"]
         arrays["ustar_src"] = source_velocity(step, ustar)
         if arrays["ustar_src"] is not ustar:
             step.halo("ustar_src")
+        if step.scene.density_estimator == "continuity":
+            arrays["rho_src"] = continuity_prediction(step, arrays["ustar_src"])
+            step.halo("rho_src")
+        else:
+            arrays["rho_src"] = np.where(near, step.scene.rho0, state.rho_star)
 
     def diagnostics(self, step):
         """density_error_rms and density_error_max: rho*/rho0 - 1 of the owned fluid with a
@@ -57,22 +62,94 @@ class PressureSource(Stage):
                                                          if error.size else 0.0))}
 
 
+def continuity_prediction(step, ustar_src):
+    """--density-estimator continuity: the density each fluid particle would have at r* by the
+    discrete continuity equation, rho^n exp(-dt div u*) with the corrected divergence of the
+    source's own u* (walls with their Neumann data) at r*, on the owned particles (the caller
+    refreshes the ghosts); rho0 on walls and dummies. It reads no bias from disorder nor from a
+    truncated support (kernels.gradients.corrected_divergence is exact for a linear u), so the
+    near-surface band needs no mask, and the mixed source's gamma D u* and the predicted part of
+    gamma (rho0 - rho*) cancel up to the two divergences' difference: what the density term
+    then restores is rho^n's own error, the compression the steps so far have accumulated."""
+    particles, state, stepper = step.particles, step.state, step.stepper
+    rows = state.fluid.copy()
+    rows[particles.n_owned:] = False
+    div = np.zeros(len(particles))
+    corrected_divergence(particles.x, particles.vol, ustar_src, rows, state.nbr[0],
+                         state.nbr[1], stepper.h, stepper.kernel, div)
+    return np.where(rows, particles.rho * np.exp(-step.dt * div), step.scene.rho0)
+
+
+class Continuity(Stage):
+    """--density-estimator continuity: carries each fluid particle's density [kg/m^3] over the
+    step by the discrete continuity equation, rho^{n+1} = rho^n exp(-dt div u_bar), with
+    u_bar = (u^n + u^{n+1})/2 the velocity that moved it (Correct's trapezoid) and the
+    corrected divergence at r*, the positions and lists of the solve; walls take the mean of
+    their two velocities, with free slip their tangential part from the fluid (source_velocity).
+    The free surface (p = 0 rows, whose divergence nothing holds) is reset to rho0 every step.
+    The shift and the wall guard move particles without changing this density: it is a field
+    sampled by the particles, uniform where the water is incompressible, not a particle's
+    share of the area. Its diagnostics are continuity_error_rms / _max, rho/rho0 - 1 of the
+    owned fluid."""
+    name = "continuity"
+    needs = ("u",)
+    makes = ("u_bar",)
+    writes = ("rho",)
+    likely_cause = "a non-finite velocity after the correction"
+
+    @classmethod
+    def applies(cls, scene, stepper):
+        """With --density-estimator continuity."""
+        return scene.density_estimator == "continuity"
+
+    def run(self, step):
+        """rho^{n+1} of the owned fluid (the ghosts are refreshed when a stage needs them)."""
+        particles, state, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
+        u_bar = 0.5 * (arrays["u_n"] + particles.u)
+        arrays["u_bar"] = source_velocity(step, u_bar, arrays["x_star"])
+        if arrays["u_bar"] is not u_bar:
+            step.halo("u_bar")      # a ghost wall's free-slip value lacks the fluid beyond it
+        u_bar = arrays["u_bar"]
+        rows = state.fluid.copy()
+        rows[particles.n_owned:] = False
+        div = np.zeros(len(particles))
+        corrected_divergence(arrays["x_star"], particles.vol, u_bar, rows, state.nbr[0],
+                             state.nbr[1], stepper.h, stepper.kernel, div)
+        particles.rho[rows] *= np.exp(-step.dt * div[rows])
+        # the free surface's rows are p = 0, so nothing holds its divergence: its density is
+        # the water's own, rho0 (carried along instead, it ran to 22 rho0 in splash particles
+        # of dam break b at 20x40 by t* 2.4 and took that into the interior)
+        particles.rho[rows & particles.free_surface] = step.scene.rho0
+
+    def diagnostics(self, step):
+        """continuity_error_rms and continuity_error_max: rho/rho0 - 1 of the owned fluid."""
+        particles, state, decomp = step.particles, step.state, step.decomp
+        owned = state.fluid.copy()
+        owned[particles.n_owned:] = False
+        error = particles.rho[owned] / step.scene.rho0 - 1.0
+        n_in = decomp.allsum(int(error.size))
+        squares = decomp.allsum(float(np.sum(error * error)))
+        return {"continuity_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
+                "continuity_error_max": float(decomp.allmax(float(np.abs(error).max())
+                                                            if error.size else 0.0))}
+
+
 def source_gamma(scene):
     """The density term's weight in the pressure solve's mixed source: the scene's gamma, or 0
     with --density-term position (the density part is then solved apart, density_potential)."""
     return 0.0 if scene.density_term == "position" else scene.gamma
 
 
-def source_velocity(step, ustar):
+def source_velocity(step, ustar, x=None):
     """The u* the Rankine rows' source interpolates: with walls and free slip the walls lend
-    the fluid's tangential part (kernels.walls.free_slip_velocity; dummies copy their parent),
-    otherwise ``ustar`` itself (the same array). Linear in ustar (bench/projection_spectrum.py
-    builds the projection's map with it)."""
+    the fluid's tangential part (kernels.walls.free_slip_velocity, at x, default the particles'
+    positions; dummies copy their parent), otherwise ``ustar`` itself (the same array). Linear
+    in ustar (bench/projection_spectrum.py builds the projection's map with it)."""
     particles, state, stepper = step.particles, step.state, step.stepper
     if not (stepper.has_walls and step.scene.free_slip):
         return ustar
     out = np.empty_like(ustar)
-    free_slip_velocity(particles.x, state.plain_walls, particles.vol, particles.kind,
+    free_slip_velocity(particles.x if x is None else x, state.plain_walls, particles.vol, particles.kind,
                        particles.normal, ustar, state.nbr[0], state.nbr[1], stepper.h,
                        stepper.kernel, out)
     dummy = particles.kind == DUMMY
@@ -221,7 +298,7 @@ class Correct(Stage):
                                state.nbr[1], stepper.h, stepper.kernel, grad_psi,
                                np.zeros(1, np.int64), particles.n_owned)
             arrays["density_shift"] = -(dt * dt / scene.rho0) * grad_psi
-        if scene.check_projection:
+        if scene.check_projection or scene.density_estimator == "continuity":
             arrays["x_star"] = particles.x.copy()     # the solve's positions, for the check
         particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
         particles.x[fluid] = (arrays["x_n"][fluid]

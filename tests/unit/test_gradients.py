@@ -1,8 +1,8 @@
 """SPH operators of the correction step against exact values (isph_r_method.md 5)."""
 import numpy as np
 
-from isph_petsc.kernels.gradients import (corrected_gradient, mls_gradient, summation_density,
-                                          viscous_acceleration)
+from isph_petsc.kernels.gradients import (corrected_divergence, corrected_gradient, mls_gradient,
+                                          summation_density, viscous_acceleration)
 from isph_petsc.kernels.neighbours import neighbour_csr
 from isph_petsc.kernels.shifting import velocity_change_of_shift
 
@@ -33,6 +33,28 @@ def test_corrected_gradient_is_exact_for_linear_fields_also_at_a_surface():
     top = inner & (x[:, 1] > 0.5)                       # within 2h of the surface
     assert top.sum() >= 5 and bad[0] == 0
     np.testing.assert_allclose(out[inner], np.tile([3.0, -2.0], (inner.sum(), 1)), atol=1e-10)
+
+
+def test_corrected_divergence_is_exact_for_linear_velocity_also_at_a_surface():
+    # the continuity density's operator: a disordered cloud with a linear u must read its
+    # exact divergence, with no bias from the disorder nor from the truncated support on top
+    x, vol, nbr, inner = cloud(half=True)
+    u = np.column_stack([0.7 * x[:, 0] - 0.3 * x[:, 1] + 0.2, 1.1 * x[:, 0] - 1.9 * x[:, 1]])
+    rows = inner.copy()
+    out = np.zeros(len(x))
+    corrected_divergence(x, vol, u, rows, nbr[0], nbr[1], H, 0, out)
+    assert (inner & (x[:, 1] > 0.5)).sum() >= 5
+    np.testing.assert_allclose(out[inner], 0.7 - 1.9, atol=1e-10)
+    assert np.all(out[~inner] == 0.0)                   # rows without the flag untouched
+    # and it is the trace of the corrected velocity gradient on any field
+    rng = np.random.default_rng(5)
+    u = rng.normal(size=(len(x), 2))
+    gx, gy = np.zeros((len(x), 2)), np.zeros((len(x), 2))
+    bad = np.zeros(1, np.int64)
+    corrected_gradient(x, vol, u[:, 0].copy(), rows, nbr[0], nbr[1], H, 0, gx, bad, len(x))
+    corrected_gradient(x, vol, u[:, 1].copy(), rows, nbr[0], nbr[1], H, 0, gy, bad, len(x))
+    corrected_divergence(x, vol, u, rows, nbr[0], nbr[1], H, 0, out)
+    np.testing.assert_allclose(out[inner], gx[inner, 0] + gy[inner, 1], rtol=1e-12, atol=1e-12)
 
 
 def test_mls_gradient_is_exact_for_quadratic_fields():
