@@ -52,6 +52,9 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "continuity": ["--density-estimator", "continuity"],
             "surface linear + continuity": ["--surface-mls", "linear", "--density-estimator",
                                             "continuity"],
+            "surface linear + continuity + density position": [
+                "--surface-mls", "linear", "--density-estimator", "continuity", "--density-term",
+                "position"],
             "surface linear + r_factor 1 + continuity": ["--surface-mls", "linear", "--r-factor",
                                                          "1.0", "--density-estimator",
                                                          "continuity"],
@@ -78,6 +81,8 @@ def one(variant, step, n, workdir, adaptive=False):
             "pressure_gain_steps": e["pressure_gain_steps"], "steps": run.summary["steps"],
             "dt_star_mean": run.summary["time_stepping"]["dt_mean"] * (9.81 / H) ** 0.5,
             "density_error_rms_mean": run.summary["time_stepping"]["density_error_rms_mean"],
+            "continuity_error_rms_mean": run.summary["time_stepping"].get(
+                "continuity_error_rms_mean"),
             "impact_time_diff": run.summary["metrics"].get("impact_time_diff"),
             "plateau_diff_rel": run.summary["metrics"].get("plateau_diff_rel"),
             "u_max": run.summary["time_stepping"]["u_max"],

@@ -133,11 +133,19 @@ def time_stepping_summary(scene, record, corrections, retry_half_dt):
     rows = record.step_rows
     dts = np.array([r["dt"] for r in rows])
     density_rms = np.array([r["density_error_rms"] for r in rows])
+    continuity = {}
+    if "continuity_error_rms" in rows[0]:    # --density-estimator continuity: its own error
+        c_rms = np.array([r["continuity_error_rms"] for r in rows])
+        continuity = {"continuity_error_rms_mean": float(c_rms.mean()),
+                      "continuity_error_rms_max": float(c_rms.max()),
+                      "continuity_error_max": float(max(r["continuity_error_max"]
+                                                        for r in rows))}
     return {"dt_min": float(dts.min()), "dt_max": float(dts.max()), "dt_mean": float(dts.mean()),
             "fixed_dt": scene.fixed_dt, "courant": scene.courant,
             "density_error_rms_mean": float(density_rms.mean()),
             "density_error_rms_max": float(density_rms.max()),
             "density_error_max": float(max(r["density_error_max"] for r in rows)),
+            **continuity,
             "wall_guard_moves": corrections["total"]["wall_guard_moves"],
             "lost_particles": record.lost,
             "u_max": float(max(r["u_max"] for r in rows)),

@@ -70,10 +70,14 @@ def continuity_prediction(step, ustar_src):
     truncated support (kernels.gradients.corrected_divergence is exact for a linear u), so the
     near-surface band needs no mask, and the mixed source's gamma D u* and the predicted part of
     gamma (rho0 - rho*) cancel up to the two divergences' difference: what the density term
-    then restores is rho^n's own error, the compression the steps so far have accumulated."""
+    then restores is rho^n's own error, the compression the steps so far have accumulated.
+    With --density-term position it is rho^n itself: the velocity solve takes all of D u*."""
     particles, state, stepper = step.particles, step.state, step.stepper
     rows = state.fluid.copy()
     rows[particles.n_owned:] = False
+    if step.scene.density_term == "position":
+        # the velocity solve takes all of D u* (its gamma is 0), so psi restores rho^n's error
+        return np.where(rows, particles.rho, step.scene.rho0)
     div = np.zeros(len(particles))
     corrected_divergence(particles.x, particles.vol, ustar_src, rows, state.nbr[0],
                          state.nbr[1], stepper.h, stepper.kernel, div)
@@ -83,16 +87,18 @@ def continuity_prediction(step, ustar_src):
 class Continuity(Stage):
     """--density-estimator continuity: carries each fluid particle's density [kg/m^3] over the
     step by the discrete continuity equation, rho^{n+1} = rho^n exp(-dt div u_bar), with
-    u_bar = (u^n + u^{n+1})/2 the velocity that moved it (Correct's trapezoid) and the
+    u_bar = (u^n + u^{n+1})/2 the velocity that moved it (Correct's trapezoid, plus dr/dt of
+    --density-term position's displacement dr) and the
     corrected divergence at r*, the positions and lists of the solve; walls take the mean of
     their two velocities, with free slip their tangential part from the fluid (source_velocity).
-    The free surface (p = 0 rows, whose divergence nothing holds) is reset to rho0 every step.
+    The free surface (p = 0 rows, whose divergence nothing holds) and the band within 2h of it
+    (``near``) are reset to rho0 every step.
     The shift and the wall guard move particles without changing this density: it is a field
     sampled by the particles, uniform where the water is incompressible, not a particle's
     share of the area. Its diagnostics are continuity_error_rms / _max, rho/rho0 - 1 of the
     owned fluid."""
     name = "continuity"
-    needs = ("u",)
+    needs = ("u", "near")
     makes = ("u_bar",)
     writes = ("rho",)
     likely_cause = "a non-finite velocity after the correction"
@@ -106,6 +112,8 @@ class Continuity(Stage):
         """rho^{n+1} of the owned fluid (the ghosts are refreshed when a stage needs them)."""
         particles, state, arrays, stepper = step.particles, step.state, step.arrays, step.stepper
         u_bar = 0.5 * (arrays["u_n"] + particles.u)
+        if "density_shift" in arrays:     # --density-term position moved the fluid too
+            u_bar[state.fluid] += arrays["density_shift"][state.fluid] / step.dt
         arrays["u_bar"] = source_velocity(step, u_bar, arrays["x_star"])
         if arrays["u_bar"] is not u_bar:
             step.halo("u_bar")      # a ghost wall's free-slip value lacks the fluid beyond it
@@ -118,8 +126,11 @@ class Continuity(Stage):
         particles.rho[rows] *= np.exp(-step.dt * div[rows])
         # the free surface's rows are p = 0, so nothing holds its divergence: its density is
         # the water's own, rho0 (carried along instead, it ran to 22 rho0 in splash particles
-        # of dam break b at 20x40 by t* 2.4 and took that into the interior)
-        particles.rho[rows & particles.free_surface] = step.scene.rho0
+        # of dam break b at 20x40 by t* 2.4 and took that into the interior). The band within
+        # 2h of it likewise (the mask the summation estimator uses): in thin sheets the
+        # divergence is unreliable there (dam break b, 20x40, dt* 0.004, carried in the band:
+        # 23-53 % rms in the band after the impact, 18 % rms in the deep fluid by t* 5.6)
+        particles.rho[rows & (particles.free_surface | arrays["near"])] = step.scene.rho0
 
     def diagnostics(self, step):
         """continuity_error_rms and continuity_error_max: rho/rho0 - 1 of the owned fluid."""
