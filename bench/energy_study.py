@@ -55,6 +55,8 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + continuity + density position": [
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--density-term",
                 "position"],
+            "surface linear + continuity-rankine": ["--surface-mls", "linear",
+                                                    "--density-estimator", "continuity-rankine"],
             "surface linear + r_factor 1 + continuity": ["--surface-mls", "linear", "--r-factor",
                                                          "1.0", "--density-estimator",
                                                          "continuity"],

@@ -137,8 +137,9 @@ COMMON_PARAMS = (
     Param("density_estimator", str, RUN_DEFAULTS["density_estimator"], "the density the "
           "density term reads: the kernel summation at r* (biased high by disorder, "
           "bench/density_bias.py) or a density carried by each particle from the discrete "
-          "continuity equation (the corrected divergence of its velocity)",
-          choices=("summation", "continuity")),
+          "continuity equation (continuity: the kernel-corrected divergence of its velocity; "
+          "continuity-rankine: the pressure equation's own divergence, and the full D u* in "
+          "the source)", choices=("summation", "continuity", "continuity-rankine")),
     Param("equilibrate", bool, NUMERICS_DEFAULTS["equilibrate"], "row equilibration before the "
           "KSP"),
     Param("centre", str, NUMERICS_DEFAULTS["centre"], "centre term of the Rankine rows: the "

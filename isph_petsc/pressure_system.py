@@ -132,7 +132,7 @@ def pin_distributed(decomp, particles, row_type, row_particle, singular, row_lab
 
 def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel, rho_star, dt,
                              gamma, p_dirichlet=None, row_type=None, row_start=0, n_global=None,
-                             low_order=None, decomp=None):
+                             low_order=None, decomp=None, div_weight=None):
     """The equilibrated pressure system at the particles' current positions.
 
     ustar: predicted velocity u* (n, 2) [m/s] of every particle (dummies copy their parent's);
@@ -140,7 +140,8 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
     rho0 [kg/m^3], dt [s], dx [m]; p_dirichlet: prescribed pressure [Pa] of Dirichlet
     particles (default 0); row_type: the row kinds to use (default: classified here);
     low_order: particles whose inner rows use linear MLS at most (default none);
-    decomp: the run's Decomposition on more than one rank (collective then: the ghosts' row
+    div_weight: the divergence part's weight in the inner rows' source (default 1 - gamma,
+    the seed's mixed source); decomp: the run's Decomposition on more than one rank (collective then: the ghosts' row
     kinds and global row ids come from their owners, singular blocks are found globally).
     A connected block without a Dirichlet row is made regular by pinning its lowest-density
     particle to p = 0 (isph_r_method.md 4), and the rows are assembled again.
@@ -167,7 +168,8 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
             particles.n_owned, particles.x, particles.vol, row_type, row_of, particles.parent,
             dummy_value, p_given, radius, particles.normal, wall_rhs, ustar, rho_star, nbr[0],
             nbr[1], numerics.h(dx), KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls],
-            numerics.n_theta, gamma, rho0, dt, dx, numerics.equilibrate,
+            numerics.n_theta, gamma, 1.0 - gamma if div_weight is None else div_weight, rho0,
+            dt, dx, numerics.equilibrate,
             numerics.centre == "nodal", used_type, low)
         if distributed:
             singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,

@@ -103,7 +103,7 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         # the same on every rank (the stage list must be): from the scene's global counts
         self.has_walls = bool(self.decomp.allmax(int(np.any(particles.kind == WALL))))
-        if scene.density_estimator == "continuity":
+        if scene.density_estimator != "summation":
             rho = particles.rho[particles.kind == FLUID]
             if not np.all(np.isfinite(rho) & (rho > 0.0)):
                 raise ValueError("--density-estimator continuity carries each fluid particle's "

@@ -5,7 +5,10 @@ Row kinds (``row_type`` per particle):
   INNER      fluid particle: the seed's Eq. (17) with MLS interpolation on a circle of radius R_i,
                A_ij = (1/N) sum_k F_j(x_i + R_i e_k) - F_j(x_i)
                B_i  = gamma (rho0 - rho*_i) R_i^2 / (4 dt^2)
-                      + (1 - gamma) (rho0/dt) R_i/(2N) sum_k sum_j F_j(x_ik) u*_j . e_k
+                      + w (rho0/dt) R_i/(2N) sum_k sum_j F_j(x_ik) u*_j . e_k
+             with the divergence part's weight w = 1 - gamma in the seed's mixed source
+             (assemble_rows' div_weight; 1 with a carried continuity density, whose rho^n
+             has no predicted part for the divergence to make up)
              (isph_r_method.md 2.1-2.3; A applied to |x - x_i|^2 gives R_i^2)
   NEUMANN    wall particle: weighted-least-squares normal derivative n.grad p = B_i (2.3, 3)
   DIRICHLET  identity row p_i = p_D (free surface: p_D = 0); its column is moved to the
@@ -290,7 +293,8 @@ def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dumm
 @njit(cache=True)
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
-                  gamma, rho0, dt, dx, equilibrate, nodal_centre, used_type, low_order):
+                  gamma, div_weight, rho0, dt, dx, equilibrate, nodal_centre, used_type,
+                  low_order):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
     ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
@@ -356,7 +360,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
             else:
                 Ri = R[i]
                 b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
-                    + (1.0 - gamma) * rho0 / dt * src
+                    + div_weight * rho0 / dt * src
                 if equilibrate:
                     scale = -4.0 * dx * dx / (Ri * Ri)
         if row_kind == INTERP:

@@ -24,7 +24,7 @@ class PressureSource(Stage):
     (the normal part, and so the Neumann data, stay the wall's own). Its diagnostics are the
     compressibility measure rho*/rho0 - 1 of the owned fluid with a complete support."""
     name = "pressure_source"
-    needs = ("rho_star", "free_surface")
+    needs = ("rho_star", "free_surface", "rho")
     makes = ("near", "rho_src", "ustar_src")
     # writes near, rho_src and ustar_src, each valid on the ghosts as it is made (near and
     # ustar_src refreshed at once, rho_src made from fresh near and rho*): nothing left stale
@@ -45,6 +45,9 @@ class PressureSource(Stage):
         if step.scene.density_estimator == "continuity":
             arrays["rho_src"] = continuity_prediction(step, arrays["ustar_src"])
             step.halo("rho_src")
+        elif step.scene.density_estimator == "continuity-rankine":
+            # rho^n itself: the source's divergence part has weight 1 (divergence_weight)
+            arrays["rho_src"] = np.where(state.fluid, particles.rho, step.scene.rho0)
         else:
             arrays["rho_src"] = np.where(near, step.scene.rho0, state.rho_star)
 
@@ -85,18 +88,19 @@ def continuity_prediction(step, ustar_src):
 
 
 class Continuity(Stage):
-    """--density-estimator continuity: carries each fluid particle's density [kg/m^3] over the
-    step by the discrete continuity equation, rho^{n+1} = rho^n exp(-dt div u_bar), with
-    u_bar = (u^n + u^{n+1})/2 the velocity that moved it (Correct's trapezoid, plus dr/dt of
-    --density-term position's displacement dr) and the
-    corrected divergence at r*, the positions and lists of the solve; walls take the mean of
-    their two velocities, with free slip their tangential part from the fluid (source_velocity).
-    The free surface (p = 0 rows, whose divergence nothing holds) and the band within 2h of it
-    (``near``) are reset to rho0 every step.
-    The shift and the wall guard move particles without changing this density: it is a field
-    sampled by the particles, uniform where the water is incompressible, not a particle's
-    share of the area. Its diagnostics are continuity_error_rms / _max, rho/rho0 - 1 of the
-    owned fluid."""
+    """--density-estimator continuity or continuity-rankine: carries each fluid particle's
+    density [kg/m^3] over the step by the discrete continuity equation, rho^{n+1} = rho^n
+    exp(-dt div u_bar), with u_bar = (u^n + u^{n+1})/2 the velocity that moved it (Correct's
+    trapezoid, plus dr/dt of --density-term position's displacement dr) and the divergence at
+    r*, the solve's positions and lists: kernel-corrected (continuity), or the Rankine rows'
+    own on the inner rows (continuity-rankine, kernels.rankine.rankine_divergence). Walls take
+    the mean of their two velocities, with free slip their tangential part from the fluid
+    (source_velocity). The free surface (p = 0 rows, whose divergence nothing holds), the band
+    within 2h of it (``near``) and, with continuity-rankine, every row that is not inner are
+    reset to rho0 every step. The shift and the wall guard move particles without changing
+    this density: it is a field sampled by the particles, uniform where the water is
+    incompressible, not a particle's share of the area. Its diagnostics are
+    continuity_error_rms / _max, rho/rho0 - 1 of the owned fluid."""
     name = "continuity"
     needs = ("u", "near")
     makes = ("u_bar",)
@@ -106,7 +110,7 @@ class Continuity(Stage):
     @classmethod
     def applies(cls, scene, stepper):
         """With --density-estimator continuity."""
-        return scene.density_estimator == "continuity"
+        return scene.density_estimator in ("continuity", "continuity-rankine")
 
     def run(self, step):
         """rho^{n+1} of the owned fluid (the ghosts are refreshed when a stage needs them)."""
@@ -121,8 +125,22 @@ class Continuity(Stage):
         rows = state.fluid.copy()
         rows[particles.n_owned:] = False
         div = np.zeros(len(particles))
-        corrected_divergence(arrays["x_star"], particles.vol, u_bar, rows, state.nbr[0],
-                             state.nbr[1], stepper.h, stepper.kernel, div)
+        reset = particles.free_surface | arrays["near"]
+        if step.scene.density_estimator == "continuity-rankine":
+            # the pressure equation's own divergence, at its rows, radii and lists: only the
+            # inner rows have one, the others (surface, interpolated) take rho0
+            system, scene = state.last_system, step.scene
+            low = (arrays["near"] if scene.numerics.surface_linear
+                   else np.zeros(len(particles), bool))
+            rankine.rankine_divergence(particles.n_owned, arrays["x_star"], particles.vol,
+                                       system.row_type, system.R, u_bar, u_bar, state.nbr[0],
+                                       state.nbr[1], stepper.h, stepper.kernel,
+                                       MLS_ORDERS[scene.numerics.mls], scene.numerics.n_theta,
+                                       low, div, div)
+            reset = reset | (system.row_type != rankine.INNER)
+        else:
+            corrected_divergence(arrays["x_star"], particles.vol, u_bar, rows, state.nbr[0],
+                                 state.nbr[1], stepper.h, stepper.kernel, div)
         particles.rho[rows] *= np.exp(-step.dt * div[rows])
         # the free surface's rows are p = 0, so nothing holds its divergence: its density is
         # the water's own, rho0 (carried along instead, it ran to 22 rho0 in splash particles
@@ -130,7 +148,7 @@ class Continuity(Stage):
         # 2h of it likewise (the mask the summation estimator uses): in thin sheets the
         # divergence is unreliable there (dam break b, 20x40, dt* 0.004, carried in the band:
         # 23-53 % rms in the band after the impact, 18 % rms in the deep fluid by t* 5.6)
-        particles.rho[rows & (particles.free_surface | arrays["near"])] = step.scene.rho0
+        particles.rho[rows & reset] = step.scene.rho0
 
     def diagnostics(self, step):
         """continuity_error_rms and continuity_error_max: rho/rho0 - 1 of the owned fluid."""
@@ -143,6 +161,17 @@ class Continuity(Stage):
         return {"continuity_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
                 "continuity_error_max": float(decomp.allmax(float(np.abs(error).max())
                                                             if error.size else 0.0))}
+
+
+def divergence_weight(scene):
+    """The weight of the divergence part D u* in the inner rows' source: the seed's 1 - gamma,
+    or 1 with --density-estimator continuity-rankine, whose rho^n (unlike rho* at r*) has no
+    predicted part -dt D u* for the density part to make up: the source is then
+    rho0/dt D u* + gamma (rho0 - rho^n)/dt^2, and u^{n+1} is asked for the divergence
+    gamma (rho^n/rho0 - 1)/dt, which restores gamma of the carried error per step."""
+    if scene.density_estimator == "continuity-rankine":
+        return 1.0
+    return 1.0 - source_gamma(scene)
 
 
 def source_gamma(scene):
@@ -194,7 +223,7 @@ class PressureSolve(Stage):
         arrays, scene = step.arrays, step.scene
         low_order = arrays["near"] if scene.numerics.surface_linear else None
         solve_pressure(step, arrays["ustar_src"], arrays["wall_vel"], source_gamma(scene),
-                       arrays["rho_src"], low_order)
+                       arrays["rho_src"], low_order, divergence_weight(scene))
         if scene.density_term == "position" and scene.gamma > 0.0:
             density_potential(step, scene.gamma, arrays["rho_src"])
 
@@ -236,7 +265,7 @@ def density_potential(step, gamma, rho_src):
     step.halo("psi")
 
 
-def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
+def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None, div_weight=None):
     """Assembles and solves the pressure system of the step's particles; the pressures [Pa] go
     to the particles and the Dirichlet rows of the fluid become its free surface. The system
     and the solve's statistics are kept in the state (last_system, last_stats)."""
@@ -244,7 +273,8 @@ def solve_pressure(step, ustar, wall_vel, gamma, rho_src, low_order=None):
     t = time.perf_counter()
     system = assemble_pressure_system(particles, state.nbr, scene.numerics, scene.dx, scene.rho0,
                                       ustar, wall_vel, rho_src, step.dt, gamma=gamma,
-                                      low_order=low_order, decomp=step.decomp)
+                                      low_order=low_order, decomp=step.decomp,
+                                      div_weight=div_weight)
     t = step.timed("pressure_rows", t)
     warm = state.last_system is not None or state.warm_start
     x0 = particles.p[system.row_particle] if warm else None
@@ -309,7 +339,7 @@ class Correct(Stage):
                                state.nbr[1], stepper.h, stepper.kernel, grad_psi,
                                np.zeros(1, np.int64), particles.n_owned)
             arrays["density_shift"] = -(dt * dt / scene.rho0) * grad_psi
-        if scene.check_projection or scene.density_estimator == "continuity":
+        if scene.check_projection or scene.density_estimator != "summation":
             arrays["x_star"] = particles.x.copy()     # the solve's positions, for the check
         particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
         particles.x[fluid] = (arrays["x_n"][fluid]
@@ -327,7 +357,8 @@ class ProjectionCheck(Stage):
     source's u* and of u^{n+1}, both at the solve's positions r* with its rows, radii and
     neighbour lists. Where the correction's gradient G matched the rows (D G = the Rankine
     Laplacian), u^{n+1} would have exactly the divergence the mixed source asks for,
-    target = gamma D u* - gamma (rho0 - rho*) / (rho0 dt) (0 with gamma = 0); what is left,
+    target = (1 - w) D u* - gamma (rho0 - rho*) / (rho0 dt) (0 with gamma = 0; w the
+    divergence_weight, 1 - gamma in the seed's source); what is left,
     D u^{n+1} - target, the next step's source sees again. Per step, RMS over the owned inner
     rows [1/s]: div_star_rms, div_new_rms, div_target_rms, and div_ratio =
     |D u^{n+1} - target| / |D u*| (0 for an exact projection; meaningless where D u* itself
@@ -360,7 +391,7 @@ class ProjectionCheck(Stage):
                                    d_star, d_new)
         inner = np.flatnonzero(system.row_type[:owned] == rankine.INNER)
         gamma = source_gamma(scene)
-        target = (gamma * d_star[inner]
+        target = ((1.0 - divergence_weight(scene)) * d_star[inner]
                   - gamma * (scene.rho0 - arrays["rho_src"][inner]) / (scene.rho0 * step.dt))
         sums = step.decomp.allsum(np.array([np.sum(d_star[inner] ** 2),
                                             np.sum(d_new[inner] ** 2), np.sum(target ** 2),

@@ -141,12 +141,14 @@ def test_diagnostics_and_options_one_and_two_ranks(tmp_path):
 
 
 @pytest.mark.slow
-def test_continuity_density_one_and_two_ranks(tmp_path):
-    """--density-estimator continuity: the density each particle carries (particles.rho, on the
-    ghosts, migrating with its particle) gives the same run on 1 and 2 ranks, its own error
-    included (dam break b, the first 25 steps as in test_dam_break_one_and_two_ranks)."""
+@pytest.mark.parametrize("estimator", ["continuity", "continuity-rankine"])
+def test_continuity_density_one_and_two_ranks(tmp_path, estimator):
+    """--density-estimator continuity[-rankine]: the density each particle carries
+    (particles.rho, on the ghosts, migrating with its particle) gives the same run on 1 and 2
+    ranks, its own error included (dam break b, the first 25 steps as in
+    test_dam_break_one_and_two_ranks)."""
     compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.05", "--density-estimator",
-                       "continuity"], 0.6, 0.02)
+                       estimator], 0.6, 0.02)
     with h5py.File(tmp_path / "one.h5") as f1, h5py.File(tmp_path / "two.h5") as f2:
         for k in ("continuity_error_rms", "continuity_error_max"):
             a, b = f1["steps"][k][...], f2["steps"][k][...]
