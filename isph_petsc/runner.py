@@ -242,7 +242,8 @@ class Run:
                 direct_fallbacks=int(stats.direct_fallback))
             self.record_solve(0, 0.0, stats)
             self.writer.write_snapshot(0, 0.0, stepper.particles,
-                                       extra={"row_type": stepper.last_system.row_type})
+                                       extra={"row_type": stepper.last_system.row_type,
+                                              "density": stepper.snapshot_density()})
             self.writer.flush()
             self.timer.add("output", time.perf_counter() - t)
             self.progress(f"step 0  t = 0 s  initial pressure solve: {stats.iterations} "
@@ -293,7 +294,8 @@ class Run:
                              and t_now >= next_snapshot * (1.0 - 1e-9)) or t_now >= end)
             if snapshot_due:
                 self.writer.write_snapshot(step, t_now, stepper.particles,
-                                           extra={"row_type": stepper.last_system.row_type})
+                                           extra={"row_type": stepper.last_system.row_type,
+                                                  "density": stepper.snapshot_density()})
                 while next_snapshot <= t_now * (1.0 + 1e-9):
                     next_snapshot += self.snapshot_every if self.snapshot_every > 0 else np.inf
             self.writer.flush(force=snapshot_due)

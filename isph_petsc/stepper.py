@@ -32,6 +32,7 @@ import numpy as np
 
 from .energy import StepBudget
 from .free_surface import make_detector
+from .kernels.gradients import summation_density
 from .kernels.neighbours import neighbour_csr
 from .kernels.sph import KERNEL_IDS
 from .parallel import Decomposition
@@ -234,6 +235,21 @@ class Stepper:
         """The scene's sweeping corner (boundaries.SweepingCorner) on the current particles."""
         state = self.state
         self.scene.sweep.sweep(state.particles, state.sweepable, state.plain_walls, self.scene.dx)
+
+    def snapshot_density(self):
+        """The density [kg/m^3] a snapshot shows: the carried density with
+        --density-estimator continuity[-rankine], otherwise the kernel sum at the particles'
+        current positions (walls and dummies included; lists of radius 2h built for it, the
+        step's own are at r*). Not collective: each rank's owned particles see its ghosts,
+        fresh at the end of a step."""
+        particles = self.state.particles
+        if self.scene.density_estimator != "summation":
+            return particles.rho
+        nbr = neighbour_csr(particles.x, 2.0 * self.h)
+        out = np.empty(len(particles))
+        summation_density(particles.x, particles.vol, self.scene.rho0, nbr[0], nbr[1], self.h,
+                          self.kernel, out)
+        return out
 
     def sample_probes(self, time_now=0.0):
         """The scene's probes on the current state (collective), kept as probe_values."""

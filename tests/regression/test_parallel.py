@@ -59,14 +59,14 @@ def compare(tmp_path, args, H, dx):
     # a particle's correction
     assert s1["corrections"] == s2["corrections"]
     assert s1["mls_evaluations"] == s2["mls_evaluations"]
-    worst = {"position": 0.0, "velocity": 0.0, "pressure": 0.0, "probes": 0.0}
+    worst = {"position": 0.0, "velocity": 0.0, "pressure": 0.0, "density": 0.0, "probes": 0.0}
     with h5py.File(one) as f1, h5py.File(two) as f2:
         assert sorted(f1["snapshots"]) == sorted(f2["snapshots"])
         for name in f1["snapshots"]:
             a, b = sorted_fields(f1["snapshots"][name]), sorted_fields(f2["snapshots"][name])
             assert np.array_equal(a["gid"], b["gid"]) and np.array_equal(a["kind"], b["kind"])
             assert np.array_equal(a["free_surface"], b["free_surface"])
-            for k in ("position", "velocity", "pressure"):
+            for k in ("position", "velocity", "pressure", "density"):
                 worst[k] = max(worst[k], float(np.max(np.abs(a[k] - b[k]))))
         for k in f1["probes"]:
             x, y = f1["probes"][k][...], f2["probes"][k][...]
@@ -94,6 +94,8 @@ def compare(tmp_path, args, H, dx):
     assert worst["position"] < 1e-9 * dx
     assert worst["velocity"] < 1e-9 * scale_u
     assert worst["pressure"] < 1e-8 * scale_p
+    # the snapshots' density (kernel sum at their positions: the ghosts must be fresh)
+    assert worst["density"] < 1e-9 * 1000.0
     assert worst["probes"] < 1e-8
     assert worst["energy"] < 1e-8
     if "energy" in s1:     # the scale of the t = 0 state on both

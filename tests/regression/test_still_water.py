@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from isph_petsc.kernels.sph import kernel_value
 
 
 def run_still_water(tmp_path, *args, name="sw"):
@@ -68,6 +69,15 @@ def test_output_layout(tmp_path):
         kind, fs, y = P["kind"][...], P["free_surface"][...], P["position"][:, 1]
         assert np.all(fs[kind == 0] == (np.isclose(y[kind == 0], 0.5)))
         assert f["solver/iterations"].shape == (1,) and f["solver/reason"][0] > 0
+        # density: the kernel sum at the snapshot's own positions (with the default estimator
+        # nothing else writes it), here recomputed pair by pair for a sample of particles
+        rho, x, dx = P["density"][...], P["position"][...], 0.5 / 20
+        sample = np.arange(0, n, max(1, n // 60))
+        r = np.linalg.norm(x[sample, None, :] - x[None, :, :], axis=2)
+        w = np.vectorize(lambda d: kernel_value(0, d, 1.3 * dx))(r)
+        np.testing.assert_allclose(rho[sample], 1000.0 * dx * dx * w.sum(axis=1), rtol=1e-12)
+        deep = (kind == 0) & (y < 0.5 - 3 * dx) & (y > 3 * dx)
+        assert np.ptp(rho[deep]) < 1e-3 * 1000.0      # a lattice in a complete support: rho0
         assert f["probes/time"].shape == (1,) and f["probes/p_probe"].shape == (1,)
     xdmf = out.with_suffix(".xdmf").read_text()
     assert f"{out.name}:/snapshots/000000/position" in xdmf and "Polyvertex" in xdmf
