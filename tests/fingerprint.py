@@ -55,8 +55,8 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
 
 def hash_file(path, summary=None, without=()):
     """SHA-256 of the run's results in ``path`` and, if given, the metrics of its summary JSON
-    ``summary`` (see the module docstring for what), leaving out the /steps columns
-    ``without``."""
+    ``summary`` (see the module docstring for what), leaving out the /steps columns and the
+    snapshot fields named in ``without``."""
     import h5py
     digest = hashlib.sha256()
 
@@ -72,7 +72,8 @@ def hash_file(path, summary=None, without=()):
             g = f["snapshots"][snap]
             add(f"snapshot/{snap}/time", np.float64(g.attrs["time"]))
             for k in sorted(g):
-                add(f"snapshot/{snap}/{k}", g[k][...])
+                if k not in without:
+                    add(f"snapshot/{snap}/{k}", g[k][...])
         for group in ("probes", "steps", "solver"):
             if group not in f:
                 continue
@@ -130,9 +131,10 @@ def main(argv=None):
     ap.add_argument("--update", action="store_true", help="write fingerprint.json anew")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--without", nargs="+", default=[], metavar="COLUMN",
-                    help="leave these /steps columns out: checks that a change which only adds "
-                         "diagnostic columns kept everything else bit for bit (compare against "
-                         "the hashes of the commit before it)")
+                    help="leave these /steps columns (or snapshot fields) out: checks that a "
+                         "change which only adds diagnostic columns, or changes one written "
+                         "field, kept everything else bit for bit (compare against the hashes "
+                         "of the commit before it, made with the same option)")
     args = ap.parse_args(argv)
     if args.update and args.without:
         ap.error("--update hashes every column; --without is for comparing only")
