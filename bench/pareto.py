@@ -23,7 +23,7 @@ fails ends the run and the configuration is reported as failed, instead of being
 LU fallback a user run would take. One configuration runs at a time.
 
     python bench/pareto.py             # the full sweep (about an hour on 2 cores)
-    python bench/pareto.py --quick     # a subset on small problems (about a minute)
+    python bench/pareto.py --quick     # a subset on small problems (about 2.5 minutes here)
     python bench/pareto.py --only dam_break_b --merge   # redo one problem, keep the others
 
 Writes bench/results/pareto{,_quick}.{json,md} and pareto{,_quick}.png.
