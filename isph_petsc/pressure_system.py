@@ -141,8 +141,9 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
     particles (default 0); row_type: the row kinds to use (default: classified here);
     low_order: particles whose inner rows use linear MLS at most (default none);
     div_weight: the divergence part's weight in the inner rows' source (default 1 - gamma,
-    the seed's mixed source); decomp: the run's Decomposition on more than one rank (collective then: the ghosts' row
-    kinds and global row ids come from their owners, singular blocks are found globally).
+    the seed's mixed source); decomp: the run's Decomposition on more than one rank
+    (collective then: the ghosts' row kinds and global row ids come from their owners,
+    singular blocks are found globally).
     A connected block without a Dirichlet row is made regular by pinning its lowest-density
     particle to p = 0 (isph_r_method.md 4), and the rows are assembled again.
     """

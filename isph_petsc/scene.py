@@ -61,6 +61,7 @@ class Scene:
 def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:
     the physics and stage choices every case passes through unchanged."""
-    return {k: params[k] for k in ("nu", "gamma", "density_term", "density_estimator", "courant", "shifting", "gradient", "free_slip",
+    return {k: params[k] for k in ("nu", "gamma", "density_term", "density_estimator", "courant",
+                                   "shifting", "gradient", "free_slip",
                                    "clamp_negative_pressure", "check_projection",
                                    "free_surface")}

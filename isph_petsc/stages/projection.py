@@ -57,12 +57,18 @@ class PressureSource(Stage):
         particles, state, decomp = step.particles, step.state, step.decomp
         rho0 = step.scene.rho0
         complete = state.fluid & particles.owned_mask() & ~step.arrays["near"]
-        error = state.rho_star[complete] / rho0 - 1.0
-        n_in = decomp.allsum(int(error.size))
-        squares = decomp.allsum(float(np.sum(error * error)))
-        return {"density_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
-                "density_error_max": float(decomp.allmax(float(np.abs(error).max())
-                                                         if error.size else 0.0))}
+        return relative_error_norms(decomp, "density_error",
+                                    state.rho_star[complete] / rho0 - 1.0)
+
+
+def relative_error_norms(decomp, name, error):
+    """{name_rms, name_max}: the RMS and the largest |error| over the owned entries given, on
+    all ranks (collective; 0 where no rank has any)."""
+    n_in = decomp.allsum(int(error.size))
+    squares = decomp.allsum(float(np.sum(error * error)))
+    return {f"{name}_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
+            f"{name}_max": float(decomp.allmax(float(np.abs(error).max())
+                                               if error.size else 0.0))}
 
 
 def continuity_prediction(step, ustar_src):
@@ -76,8 +82,7 @@ def continuity_prediction(step, ustar_src):
     then restores is rho^n's own error, the compression the steps so far have accumulated.
     With --density-term position it is rho^n itself: the velocity solve takes all of D u*."""
     particles, state, stepper = step.particles, step.state, step.stepper
-    rows = state.fluid.copy()
-    rows[particles.n_owned:] = False
+    rows = state.fluid & particles.owned_mask()
     if step.scene.density_term == "position":
         # the velocity solve takes all of D u* (its gamma is 0), so psi restores rho^n's error
         return np.where(rows, particles.rho, step.scene.rho0)
@@ -109,7 +114,7 @@ class Continuity(Stage):
 
     @classmethod
     def applies(cls, scene, stepper):
-        """With --density-estimator continuity."""
+        """With --density-estimator continuity or continuity-rankine."""
         return scene.density_estimator in ("continuity", "continuity-rankine")
 
     def run(self, step):
@@ -122,8 +127,7 @@ class Continuity(Stage):
         if arrays["u_bar"] is not u_bar:
             step.halo("u_bar")      # a ghost wall's free-slip value lacks the fluid beyond it
         u_bar = arrays["u_bar"]
-        rows = state.fluid.copy()
-        rows[particles.n_owned:] = False
+        rows = state.fluid & particles.owned_mask()
         div = np.zeros(len(particles))
         reset = particles.free_surface | arrays["near"]
         if step.scene.density_estimator == "continuity-rankine":
@@ -144,7 +148,7 @@ class Continuity(Stage):
         particles.rho[rows] *= np.exp(-step.dt * div[rows])
         # the free surface's rows are p = 0, so nothing holds its divergence: its density is
         # the water's own, rho0 (carried along instead, it ran to 22 rho0 in splash particles
-        # of dam break b at 20x40 by t* 2.4 and took that into the interior). The band within
+        # of dam break b at 20x40 by t* 1.8 and took that into the interior). The band within
         # 2h of it likewise (the mask the summation estimator uses): in thin sheets the
         # divergence is unreliable there (dam break b, 20x40, dt* 0.004, carried in the band:
         # 23-53 % rms in the band after the impact, 18 % rms in the deep fluid by t* 5.6)
@@ -152,15 +156,10 @@ class Continuity(Stage):
 
     def diagnostics(self, step):
         """continuity_error_rms and continuity_error_max: rho/rho0 - 1 of the owned fluid."""
-        particles, state, decomp = step.particles, step.state, step.decomp
-        owned = state.fluid.copy()
-        owned[particles.n_owned:] = False
-        error = particles.rho[owned] / step.scene.rho0 - 1.0
-        n_in = decomp.allsum(int(error.size))
-        squares = decomp.allsum(float(np.sum(error * error)))
-        return {"continuity_error_rms": float(np.sqrt(squares / n_in)) if n_in else 0.0,
-                "continuity_error_max": float(decomp.allmax(float(np.abs(error).max())
-                                                            if error.size else 0.0))}
+        particles, state = step.particles, step.state
+        owned = state.fluid & particles.owned_mask()
+        return relative_error_norms(step.decomp, "continuity_error",
+                                    particles.rho[owned] / step.scene.rho0 - 1.0)
 
 
 def divergence_weight(scene):
@@ -189,9 +188,9 @@ def source_velocity(step, ustar, x=None):
     if not (stepper.has_walls and step.scene.free_slip):
         return ustar
     out = np.empty_like(ustar)
-    free_slip_velocity(particles.x if x is None else x, state.plain_walls, particles.vol, particles.kind,
-                       particles.normal, ustar, state.nbr[0], state.nbr[1], stepper.h,
-                       stepper.kernel, out)
+    free_slip_velocity(particles.x if x is None else x, state.plain_walls, particles.vol,
+                       particles.kind, particles.normal, ustar, state.nbr[0], state.nbr[1],
+                       stepper.h, stepper.kernel, out)
     dummy = particles.kind == DUMMY
     out[dummy] = out[particles.parent[dummy]]
     return out

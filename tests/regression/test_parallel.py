@@ -148,18 +148,15 @@ def test_continuity_density_one_and_two_ranks(tmp_path, estimator):
     """--density-estimator continuity[-rankine]: the density each particle carries
     (particles.rho, on the ghosts, migrating with its particle) gives the same run on 1 and 2
     ranks, its own error included (dam break b, the first 25 steps as in
-    test_dam_break_one_and_two_ranks)."""
+    test_dam_break_one_and_two_ranks). compare() bounds the snapshots' density, here the
+    carried one, by 1e-9 rho0; its error columns get the same bound, 1e-9 (relative to rho0)."""
     compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.05", "--density-estimator",
                        estimator], 0.6, 0.02)
     with h5py.File(tmp_path / "one.h5") as f1, h5py.File(tmp_path / "two.h5") as f2:
         for k in ("continuity_error_rms", "continuity_error_max"):
             a, b = f1["steps"][k][...], f2["steps"][k][...]
             assert np.all(a[1:] > 0), k                  # it moves: a real comparison
-            assert np.allclose(a, b, rtol=1e-7, atol=0), k
-        last = sorted(f1["snapshots"])[-1]
-        a = sorted_fields(f1["snapshots"][last])
-        b = sorted_fields(f2["snapshots"][last])
-        assert np.max(np.abs(a["density"] - b["density"])) < 1e-9 * 1000.0
+            assert np.max(np.abs(a - b)) < 1e-9, k
 
 
 @pytest.mark.parametrize("pc", [["-pc_type", "ilu"], ["-pc_type", "ilu", "-pc_factor_levels", "1"],

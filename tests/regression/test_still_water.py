@@ -76,8 +76,12 @@ def test_output_layout(tmp_path):
         r = np.linalg.norm(x[sample, None, :] - x[None, :, :], axis=2)
         w = np.vectorize(lambda d: kernel_value(0, d, 1.3 * dx))(r)
         np.testing.assert_allclose(rho[sample], 1000.0 * dx * dx * w.sum(axis=1), rtol=1e-12)
-        deep = (kind == 0) & (y < 0.5 - 3 * dx) & (y > 3 * dx)
-        assert np.ptp(rho[deep]) < 1e-3 * 1000.0      # a lattice in a complete support: rho0
+        # on the lattice, in a complete support: rho0 to the cubic spline's lattice sum at
+        # h = 1.3 dx, 1 within 1e-4 (tests/unit/test_gradients.py)
+        deep = (kind == 0) & (y < 0.5 - 3 * dx) & (y > 3 * dx) & (x[:, 0] > 3 * dx) \
+            & (x[:, 0] < 1.0 - 3 * dx)
+        assert deep.sum() > 50
+        np.testing.assert_allclose(rho[deep], 1000.0, rtol=1e-4)
         assert f["probes/time"].shape == (1,) and f["probes/p_probe"].shape == (1,)
     xdmf = out.with_suffix(".xdmf").read_text()
     assert f"{out.name}:/snapshots/000000/position" in xdmf and "Polyvertex" in xdmf
