@@ -60,6 +60,10 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + r_factor 1 + continuity": ["--surface-mls", "linear", "--r-factor",
                                                          "1.0", "--density-estimator",
                                                          "continuity"],
+            "unbiased carry": ["--shift-carry", "unbiased"],
+            "surface linear + continuity + unbiased carry": [
+                "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
+                "unbiased"],
             "free slip off": ["--free-slip", "false"],
             "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")

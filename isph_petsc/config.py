@@ -42,6 +42,7 @@ RUN_DEFAULTS = {
     "courant": 0.5,              # adaptive dt <= courant dx / |u|max
     "nu": 0.0,                   # kinematic viscosity [m^2/s]
     "shifting": 0.0,             # Lind et al. shifting coefficient A (0 = off)
+    "shift_carry": "taylor",     # the shift's velocity update: taylor | unbiased (no KE pump)
     "gradient": "corrected",     # pressure gradient of the correction step
     "free_slip": True,           # walls lend the fluid's tangential u* to the source
     "clamp_negative_pressure": False,
@@ -158,6 +159,10 @@ COMMON_PARAMS = (
           "stage", minimum=0.0, min_inclusive=True),
     Param("shifting", float, RUN_DEFAULTS["shifting"], "particle shifting coefficient A (Lind "
           "et al. 2012; 0 = off; 1-6 usual)", minimum=0.0, maximum=10.0, min_inclusive=True),
+    Param("shift_carry", str, RUN_DEFAULTS["shift_carry"], "how a shifted particle's velocity "
+          "follows it: taylor (u += (dr . grad) u, limited to the neighbours' range) or unbiased "
+          "(the same, scaled so that its kinetic energy changes by m u . du only, without the "
+          "update's second-order gain m |du|^2/2)", choices=("taylor", "unbiased")),
     Param("gradient", str, RUN_DEFAULTS["gradient"], "pressure-gradient form of the correction "
           "step", choices=("corrected", "mls", "symmetric")),
     Param("free_slip", bool, RUN_DEFAULTS["free_slip"], "walls lend the fluid's tangential u* "

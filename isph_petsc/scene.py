@@ -36,6 +36,7 @@ class Scene:
     clamp_negative_pressure: bool = RUN_DEFAULTS["clamp_negative_pressure"]   # p < 0 -> 0
     check_projection: bool = RUN_DEFAULTS["check_projection"]   # D u^{n+1} / D u* per step
     shifting: float = RUN_DEFAULTS["shifting"]    # Lind et al. coefficient A; 0 = no shifting
+    shift_carry: str = RUN_DEFAULTS["shift_carry"]   # shifted velocity: taylor | unbiased
     # moving walls: boundaries.WallGroup objects (a mask over global ids and a motion law);
     # empty = fixed walls
     wall_groups: tuple = ()
@@ -62,6 +63,6 @@ def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:
     the physics and stage choices every case passes through unchanged."""
     return {k: params[k] for k in ("nu", "gamma", "density_term", "density_estimator", "courant",
-                                   "shifting", "gradient", "free_slip",
+                                   "shifting", "shift_carry", "gradient", "free_slip",
                                    "clamp_negative_pressure", "check_projection",
                                    "free_surface")}

@@ -109,7 +109,7 @@ def wall_guard(x, u, kind, normal, wall_vel, nbr_ptr, nbr_idx, min_gap, n_count)
 
 @njit(cache=True)
 def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, kernel, min_det,
-                             out, n_count):
+                             out, n_count, unbiased):
     """out_i = (dr_i . grad) u_i with the kernel-gradient-corrected gradient of both velocity
     components from one pass (one correction matrix per particle); the Taylor update that
     carries the velocity field with a shifted particle (shift dr [m], u and out [m/s]). Fluid
@@ -122,6 +122,15 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
     lies within the data it interpolates. Without the limit, gradients from thin or splashing
     supports overshoot and the update creates kinetic energy; in dam break b at 20x40 with the
     seed's dt it added 2.7 kJ/m, twice the energy the collapse can release (bench/stress.py).
+    With ``unbiased`` the limited v = u_i + d (d the limited update) is then scaled along
+    itself to |v'|^2 = |v|^2 - |d|^2 = |u_i|^2 + 2 u_i . d: the particle's kinetic energy
+    changes by the update's first-order part m u_i . d only. The Taylor update's second-order
+    part m |d|^2 / 2 is positive whatever the direction of the shift, so each shift adds it:
+    a pump of |dr|^2 |grad u|^2 per particle and step, the largest where the flow is violent
+    and the particles disordered (dam break b at 40x80, C 2: +0.85 of the releasable energy
+    over the run, all of it kinetic; design findings, sixth pass). The scaling changes v at
+    second order in dr, so the update stays first-order exact (a linear field's particles away
+    from a stagnation point, where |d| ~ |u_i|, keep their velocity to O(|d|^2 / |u_i|)).
     Returns how many particles i < n_count (the owned ones) the limit clipped (a component of
     u_i + out_i moved back into the neighbours' range)."""
     limited = 0
@@ -171,6 +180,14 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
         vc = min(max(va, vlo), vhi)
         if (uc != ua or vc != va) and i < n_count:
             limited += 1
+        if unbiased:
+            dx_ = uc - u[i, 0]
+            dy_ = vc - u[i, 1]
+            v2 = uc * uc + vc * vc
+            if v2 > 0.0:
+                f = math.sqrt(max(0.0, 1.0 - (dx_ * dx_ + dy_ * dy_) / v2))
+                uc *= f
+                vc *= f
         out[i, 0] = uc - u[i, 0]
         out[i, 1] = vc - u[i, 1]
     return limited

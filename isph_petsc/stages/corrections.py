@@ -32,7 +32,8 @@ class WallGuard(Stage):
 class Shift(Stage):
     """Lind et al. (2012) particle shifting with the free-surface correction, the displacement
     capped at 0.2 dx, and the velocity carried with the shift, u += (dr . grad) u, limited to
-    the neighbours' range. Only when --shifting A > 0."""
+    the neighbours' range, with --shift-carry unbiased without the update's second-order gain
+    of kinetic energy (kernels.shifting.velocity_change_of_shift). Only when --shifting A > 0."""
     name = "shift"
     counts = ("shift_capped", "shift_velocity_limited")
     needs = ("x", "u", "free_surface")
@@ -57,7 +58,8 @@ class Shift(Stage):
         du = np.zeros((len(particles), 2))
         step.count("shift_velocity_limited", velocity_change_of_shift(
             particles.x, particles.vol, particles.u, shift, fluid, particles.kind, state.nbr[0],
-            state.nbr[1], stepper.h, stepper.kernel, MIN_CORRECTION_DET, du, particles.n_owned))
+            state.nbr[1], stepper.h, stepper.kernel, MIN_CORRECTION_DET, du, particles.n_owned,
+            scene.shift_carry == "unbiased"))
 
         particles.u[fluid] += du[fluid]
         particles.x[fluid] += shift[fluid]

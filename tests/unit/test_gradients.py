@@ -83,7 +83,7 @@ def test_density_viscosity_and_shift_transport_on_simple_fields():
     shift = np.tile([0.01, 0.02], (len(x), 1))
     du = np.zeros((len(x), 2))
     velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
-                             nbr[0], nbr[1], H, 0, 0.05, du, len(x))
+                             nbr[0], nbr[1], H, 0, 0.05, du, len(x), False)
     np.testing.assert_allclose(du[inner], np.tile([0.02, 0.02], (inner.sum(), 1)), atol=1e-12)
 
 
@@ -101,7 +101,7 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
     du = np.zeros((len(x), 2))
     n_limited = velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool),
                                          np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
-                                         du, len(x))
+                                         du, len(x), False)
     new = u + du
     for i in range(len(x)):
         js = np.concatenate([[i], nbr[1][nbr[0][i]:nbr[0][i + 1]]])
@@ -115,8 +115,44 @@ def test_shift_transport_stays_within_the_neighbours_velocities():
     du2 = np.zeros((len(x), 2))
     assert velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool),
                                     np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
-                                    du2, 0) == 0
+                                    du2, 0, False) == 0
     assert np.array_equal(du, du2)          # the count does not change the update
+
+
+def test_unbiased_shift_transport_changes_kinetic_energy_at_first_order_only():
+    # --shift-carry unbiased: each particle's kinetic energy changes by u . d (d the limited
+    # Taylor update), not u . d + |d|^2/2, whose second part the plain update adds at every
+    # shift whatever its direction; the velocity keeps the direction of u + d, and on a
+    # linear field away from a stagnation point it is the exact transport to O(|d|^2/|u|)
+    x, vol, nbr, inner = cloud(jitter=0.2)
+    rng = np.random.default_rng(7)
+    u = np.column_stack([1.0 + x[:, 1], 0.5 + 2 * x[:, 0]]) + rng.normal(0.0, 0.3, (len(x), 2))
+    shift = rng.uniform(-0.02, 0.02, (len(x), 2))
+    args = (x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8), nbr[0], nbr[1],
+            H, 0, 0.05)
+    d = np.zeros((len(x), 2))
+    du = np.zeros((len(x), 2))
+    assert velocity_change_of_shift(*args, d, len(x), False) == \
+        velocity_change_of_shift(*args, du, len(x), True)      # the same limited update
+    v, w = u + d, u + du
+    np.testing.assert_allclose((w * w).sum(1), (u * u).sum(1) + 2 * (u * d).sum(1),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.cross(v, w), 0.0, atol=1e-12)   # along u + d
+    assert np.all((v * w).sum(1) > 0) and np.abs(d).max() > 0.05  # a real update
+    gain_plain = 0.5 * ((v * v).sum(1) - (u * u).sum(1))
+    gain = 0.5 * ((w * w).sum(1) - (u * u).sum(1))
+    assert np.all(gain <= gain_plain + 1e-15)
+    # a linear field: the exact transport (dr . grad) u, up to |d|^2 / (2 |u|)
+    u = np.column_stack([2.0 + x[:, 1], 1.0 + 0.5 * x[:, 0]])
+    shift = np.tile([0.01, 0.02], (len(x), 1))
+    du = np.zeros((len(x), 2))
+    velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool), np.zeros(len(x), np.int8),
+                             nbr[0], nbr[1], H, 0, 0.05, du, len(x), True)
+    exact = np.array([0.02, 0.005])
+    err = np.hypot(*(du[inner] - exact).T)
+    # |v| (1 - sqrt(1 - a)) <= |v| a with a = |d|^2 / |v|^2, v = u + d
+    bound = (exact @ exact) / np.hypot(*(u[inner] + exact).T)
+    assert np.all(err <= bound + 1e-12) and err.max() > 0
 
 
 def test_symmetric_gradient_is_the_negative_adjoint_of_the_difference_divergence():
