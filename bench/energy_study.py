@@ -115,7 +115,15 @@ def table(rows):
                       f(r, "created_max_t_star", "{:.2f}"), f(r, "left_end"),
                       *(f(r, t) for t in TERMS), f(r, "density_error_rms_mean", "{:.3f}"),
                       f(r, "impact_time_diff", "{:+.3f}"), f(r, "plateau_diff_rel", "{:+.3f}"),
-                      r.get("error", "")] for r in rows])
+                      note(r)] for r in rows])
+
+
+def note(r):
+    """The run's error, or the fluid particles it lost (the table's figures hold for what was
+    left)."""
+    if "error" in r:
+        return r["error"]
+    return f"{r['lost']} lost, u_max {r['u_max']:.1f} m/s" if r.get("lost") else ""
 
 
 def main():

@@ -131,6 +131,10 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
     over the run, all of it kinetic; design findings, sixth pass). The scaling changes v at
     second order in dr, so the update stays first-order exact (a linear field's particles away
     from a stagnation point, where |d| ~ |u_i|, keep their velocity to O(|d|^2 / |u_i|)).
+    The scaled v' may leave the neighbours' range by as much (|v - v'| <= |d|^2 / |v|), since
+    clipping it again would undo the energy relation. Where |u_i|^2 + 2 u_i . d < 0 (the
+    update would more than halve the speed along u_i; |d| > |v|) v' is 0, and a particle at
+    rest (u_i = 0) keeps u = 0: the shift gives it no speed.
     Returns how many particles i < n_count (the owned ones) the limit clipped (a component of
     u_i + out_i moved back into the neighbours' range)."""
     limited = 0

@@ -132,17 +132,15 @@ def test_unbiased_shift_transport_changes_kinetic_energy_at_first_order_only():
             H, 0, 0.05)
     d = np.zeros((len(x), 2))
     du = np.zeros((len(x), 2))
+    # the same limit clips the same particles (the scaling comes after it)
     assert velocity_change_of_shift(*args, d, len(x), False) == \
-        velocity_change_of_shift(*args, du, len(x), True)      # the same limited update
+        velocity_change_of_shift(*args, du, len(x), True)
     v, w = u + d, u + du
     np.testing.assert_allclose((w * w).sum(1), (u * u).sum(1) + 2 * (u * d).sum(1),
                                rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.cross(v, w), 0.0, atol=1e-12)   # along u + d
+    np.testing.assert_allclose(v[:, 0] * w[:, 1] - v[:, 1] * w[:, 0], 0.0, atol=1e-12)  # along v
     assert np.all((v * w).sum(1) > 0) and np.abs(d).max() > 0.05  # a real update
-    gain_plain = 0.5 * ((v * v).sum(1) - (u * u).sum(1))
-    gain = 0.5 * ((w * w).sum(1) - (u * u).sum(1))
-    assert np.all(gain <= gain_plain + 1e-15)
-    # a linear field: the exact transport (dr . grad) u, up to |d|^2 / (2 |u|)
+    # a linear field: the exact transport (dr . grad) u, up to |d|^2 / |u + d|
     u = np.column_stack([2.0 + x[:, 1], 1.0 + 0.5 * x[:, 0]])
     shift = np.tile([0.01, 0.02], (len(x), 1))
     du = np.zeros((len(x), 2))
@@ -153,6 +151,22 @@ def test_unbiased_shift_transport_changes_kinetic_energy_at_first_order_only():
     # |v| (1 - sqrt(1 - a)) <= |v| a with a = |d|^2 / |v|^2, v = u + d
     bound = (exact @ exact) / np.hypot(*(u[inner] + exact).T)
     assert np.all(err <= bound + 1e-12) and err.max() > 0
+    # near a stagnation point (u_x = 10 (x - x_i) + eps): a shift against the flow that the
+    # plain update turns into a reversal with more speed (|u|^2 + 2 u.d < 0) stops the
+    # particle instead, and a particle at rest (eps = 0) keeps u = 0
+    i = int(np.flatnonzero(inner)[0])
+    shift = np.zeros((len(x), 2))
+    shift[i] = [-0.3 * DX, 0.0]
+    for eps, plain_expected in ((0.1, 0.1 - 0.3), (0.0, -0.3)):
+        u = np.column_stack([10.0 * (x[:, 0] - x[i, 0]) + eps, np.zeros(len(x))])
+        d = np.zeros((len(x), 2))
+        du = np.zeros((len(x), 2))
+        for out, unbiased in ((d, False), (du, True)):
+            velocity_change_of_shift(x, vol, u, shift, np.ones(len(x), bool),
+                                     np.zeros(len(x), np.int8), nbr[0], nbr[1], H, 0, 0.05,
+                                     out, len(x), unbiased)
+        np.testing.assert_allclose(u[i] + d[i], [plain_expected, 0.0], atol=1e-10)
+        np.testing.assert_allclose(u[i] + du[i], 0.0, atol=1e-10)
 
 
 def test_symmetric_gradient_is_the_negative_adjoint_of_the_difference_divergence():
