@@ -58,6 +58,12 @@ class Scene:
     # build_scene prints each once on rank 0 (stderr) and keeps them as info["geometry_warnings"]
     warnings: list = field(default_factory=list)
 
+    @property
+    def carries_density(self):
+        """Whether each fluid particle carries its density (--density-estimator continuity or
+        continuity-rankine) instead of the kernel sum giving it."""
+        return self.density_estimator != "summation"
+
 
 def scene_settings(params):
     """The Scene arguments that are run parameters, from a resolved configuration's params:

@@ -104,7 +104,7 @@ class Stepper:
         self.g = np.asarray(scene.gravity, float)
         # the same on every rank (the stage list must be): from the scene's global counts
         self.has_walls = bool(self.decomp.allmax(int(np.any(particles.kind == WALL))))
-        if scene.density_estimator != "summation":
+        if scene.carries_density:
             rho = particles.rho[particles.kind == FLUID]
             if not np.all(np.isfinite(rho) & (rho > 0.0)):
                 raise ValueError("--density-estimator continuity carries each fluid particle's "
@@ -243,7 +243,7 @@ class Stepper:
         step's own are at r*). Not collective: each rank's owned particles see its ghosts,
         fresh at the end of a step."""
         particles = self.state.particles
-        if self.scene.density_estimator != "summation":
+        if self.scene.carries_density:
             return particles.rho
         nbr = neighbour_csr(particles.x, 2.0 * self.h)
         out = np.empty(len(particles))

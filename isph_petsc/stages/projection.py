@@ -115,7 +115,7 @@ class Continuity(Stage):
     @classmethod
     def applies(cls, scene, stepper):
         """With --density-estimator continuity or continuity-rankine."""
-        return scene.density_estimator in ("continuity", "continuity-rankine")
+        return scene.carries_density
 
     def run(self, step):
         """rho^{n+1} of the owned fluid (the ghosts are refreshed when a stage needs them)."""
@@ -338,7 +338,7 @@ class Correct(Stage):
                                state.nbr[1], stepper.h, stepper.kernel, grad_psi,
                                np.zeros(1, np.int64), particles.n_owned)
             arrays["density_shift"] = -(dt * dt / scene.rho0) * grad_psi
-        if scene.check_projection or scene.density_estimator != "summation":
+        if scene.check_projection or scene.carries_density:
             arrays["x_star"] = particles.x.copy()     # the solve's positions, for the check
         particles.u[fluid] = arrays["ustar"][fluid] - (dt / scene.rho0) * grad[fluid]
         particles.x[fluid] = (arrays["x_n"][fluid]
