@@ -64,6 +64,12 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + continuity + unbiased carry": [
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
                 "unbiased"],
+            "row bias corrected": ["--row-bias", "corrected"],
+            "surface linear + row bias corrected": ["--surface-mls", "linear", "--row-bias",
+                                                    "corrected"],
+            "surface linear + continuity + unbiased carry + row bias corrected": [
+                "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
+                "unbiased", "--row-bias", "corrected"],
             "free slip off": ["--free-slip", "false"],
             "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")

@@ -41,6 +41,8 @@ class Numerics:
     # wall particles whose nearest fluid particle is on the free surface (at or above the water
     # line) get p = 0 instead of a Neumann row
     waterline_dirichlet: bool = _D["waterline_dirichlet"]
+    # raw | corrected: inner rows' pressure part scaled to their source's Laplacian
+    row_bias: str = _D["row_bias"]
 
     def h(self, dx):
         """The smoothing length h [m] at spacing dx [m]."""
@@ -171,7 +173,7 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
             nbr[1], numerics.h(dx), KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls],
             numerics.n_theta, gamma, 1.0 - gamma if div_weight is None else div_weight, rho0,
             dt, dx, numerics.equilibrate,
-            numerics.centre == "nodal", used_type, low)
+            numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected")
         if distributed:
             singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,
                                                          row_particle, row_of, dlink)

@@ -38,7 +38,8 @@ def numerics_from(params):
     """The pressure_system.Numerics of a resolved configuration's parameters (a choice left
     None takes Numerics()'s default)."""
     pick = {k: params.get(k) for k in ("kernel", "h_factor", "r_factor", "n_theta", "mls",
-                                       "equilibrate", "centre", "waterline_dirichlet")}
+                                       "equilibrate", "centre", "waterline_dirichlet",
+                                       "row_bias")}
     if params.get("surface_mls") is not None:
         pick["surface_linear"] = params["surface_mls"] == "linear"
     return dataclasses.replace(Numerics(), **{k: v for k, v in pick.items() if v is not None})

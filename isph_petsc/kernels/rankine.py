@@ -57,12 +57,25 @@ N_COUNTS = 20
 
 @njit(cache=True)
 def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, M, a, Mp, rel, qc,
-               Qc, counts, nodal_centre):
+               Qc, counts, nodal_centre, bias_corrected):
     """Accumulates the unscaled inner row of i into acc[0:nc]; returns the velocity part of the
-    source, R_i/(2N) sum_k sum_j F_j(x_ik) u*_j.e_k (without the rho0/dt factor)."""
+    source, R_i/(2N) sum_k sum_j F_j(x_ik) u*_j.e_k (without the rho0/dt factor).
+
+    The row's pressure part is the circle mean of the interpolated p minus the centre term.
+    An interpolation that reproduces linear but not quadratic fields (linear MLS, Shepard; a
+    quadratic fit's fallback) reads p(x_ik) + (m_k/4) lap p at a circle point for the Laplacian
+    part of p's curvature, with m_k = sum_j F_j(x_ik) |x_j - x_ik|^2 (0 for a quadratic fit),
+    and so does the MLS centre with its m_c (the nodal p_i: m_c = 0). The row then measures
+    ((R_i^2 + mean_k m_k - m_c)/4) lap p where the source is (R_i^2/4) of it: with the nodal
+    centre and linear MLS at R_i = 0.57 dx a factor 4.3 (the design note's 4.6), a pressure
+    4.3 times too weak for its source. With ``bias_corrected`` the row's pressure part is
+    scaled by R_i^2 / (R_i^2 + mean_k m_k - m_c), which makes it consistent for the Laplacian
+    (the isotropic part of the Hessian; exact on a quadratic p whenever the moments are
+    isotropic). A factor outside [1/8, 8] (a degenerate support) leaves the row as it is."""
     Ri = R[i]
     inv_n = 1.0 / ntheta
     src = 0.0
+    bias = 0.0
     prepare_candidates(x[i, 0], x[i, 1], cand, nc, x, h, rel, qc, Qc)
     for k in range(ntheta):
         th = 2.0 * math.pi * (k + 0.5) * inv_n
@@ -71,12 +84,16 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         used = mls_point(Ri * ex, Ri * ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M,
                          a, Mp)
         counts[used + COUNT_ORDER_OFFSET] += 1
+        px = Ri * ex
+        py = Ri * ey
         for s in range(nc):
             f = F[s]
             if f != 0.0:
                 acc[s] += f * inv_n
                 j = cand[s]
                 src += f * (ustar[j, 0] * ex + ustar[j, 1] * ey)
+                if bias_corrected:
+                    bias += f * inv_n * ((rel[s, 0] - px) ** 2 + (rel[s, 1] - py) ** 2)
     if nodal_centre:
         acc[0] -= 1.0       # cand[0] is i itself
     else:
@@ -84,6 +101,13 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         counts[used + COUNT_ORDER_OFFSET] += 1
         for s in range(nc):
             acc[s] -= F[s]
+            if bias_corrected:
+                bias -= F[s] * (rel[s, 0] ** 2 + rel[s, 1] ** 2)
+    if bias_corrected:
+        factor = Ri * Ri / (Ri * Ri + bias) if Ri * Ri + bias > 0.0 else 0.0
+        if 0.125 <= factor <= 8.0 and factor != 1.0:
+            for s in range(nc):
+                acc[s] *= factor
     return src * Ri * 0.5 * inv_n
 
 
@@ -294,7 +318,7 @@ def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dumm
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
                   gamma, div_weight, rho0, dt, dx, equilibrate, nodal_centre, used_type,
-                  low_order):
+                  low_order, bias_corrected):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
     ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
@@ -309,7 +333,8 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     counts[COUNT_INNER_TO_INTERP] the inner rows that became INTERP rows (diagonal ratio below
     MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind actually assembled for particle
     i (row_type with those conversions). Inner rows with low_order[i] set use linear MLS at
-    most (rows next to the free surface).
+    most (rows next to the free surface). bias_corrected: the inner rows' pressure part is
+    scaled to the source's Laplacian (``_inner_row``).
     """
     nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
     indptr = np.zeros(nrows + 1, np.int64)
@@ -351,7 +376,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
         if row_kind == INNER:
             order_i = min(order, ORDER_LINEAR) if low_order[i] else order
             src = _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order_i, ntheta, acc, F,
-                             M, a, Mp, rel, qc, Qc, counts, nodal_centre)
+                             M, a, Mp, rel, qc, Qc, counts, nodal_centre, bias_corrected)
             if _unhealthy(acc, nc, nodal_centre):
                 # its pressure is interpolated from the neighbours instead
                 row_kind = INTERP

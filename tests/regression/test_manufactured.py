@@ -35,3 +35,33 @@ def test_linear_mls_does_not_converge(petsc_solver):
     ns = np.array([20, 40, 80])
     err = np.array([manufactured.solve(n, Numerics(mls="linear"), petsc_solver)[0] for n in ns])
     assert np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0] < 1.0
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_linear_rows_with_the_nodal_centre_converge_once_bias_corrected(petsc_solver, jitter):
+    # linear MLS reads p(x_ik) + (m_k/4) lap p at a circle point (m_k its second moment), and the
+    # nodal centre has no such term to cancel it: the raw row measures (R^2 + m)/4 lap p against
+    # a source of R^2/4 of it, about 4.3 times too much at R = 0.57 dx, so the solution is O(1)
+    # wrong (measured 0.39-0.42 rms on an amplitude of 1, not falling with dx). Scaled by
+    # R^2 / (R^2 + m), the row is a consistent Laplacian, so the error must fall at second order
+    # (the order >= 1.8), as with quadratic MLS; rows near the free surface use it.
+    ns = np.array([20, 40, 80])
+    raw = np.array([manufactured.solve(n, Numerics(centre="nodal", mls="linear"), petsc_solver,
+                                       jitter=jitter)[0] for n in ns])
+    fixed = np.array([manufactured.solve(n, Numerics(centre="nodal", mls="linear",
+                                                     row_bias="corrected"),
+                                         petsc_solver, jitter=jitter)[0] for n in ns])
+    assert raw.min() > 0.1, raw                     # the inconsistency this option removes
+    order = np.polyfit(np.log(1.0 / ns), np.log(fixed), 1)[0]
+    assert order >= 1.8, (fixed, order)
+
+
+def test_linear_rows_with_the_mls_centre_converge_once_bias_corrected(petsc_solver):
+    # with the MLS centre the centre's own bias cancels most of the circle's (the design note's
+    # 1.05 at R = 0.5 dx) but not all: raw linear rows stall (test above), corrected ones are
+    # second order on a lattice, where the moments are isotropic
+    ns = np.array([20, 40, 80])
+    err = np.array([manufactured.solve(n, Numerics(mls="linear", row_bias="corrected"),
+                                       petsc_solver)[0] for n in ns])
+    order = np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0]
+    assert order >= 1.8, (err, order)

@@ -27,7 +27,7 @@ def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamm
     out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
                                 u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
                                 gamma, 1.0 - gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy(),
-                                np.zeros(m, bool))
+                                np.zeros(m, bool), False)
     # rows whose whole stencil lies inside the cloud
     inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
     return x, R, out, inner
