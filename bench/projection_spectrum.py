@@ -20,8 +20,9 @@ step's actual u*.
     python bench/projection_spectrum.py --run-surface-mls linear --dt-star 0.002 \
         --steps 950 1050 1150 --run-args '--r-factor 1.0 --gamma 0'   # any run's configurations
 
-Row options compared on each configuration: quadratic MLS in every inner row ('same') and
-linear MLS in the inner rows within 2h of the free surface ('linear'). Writes
+Row options compared on each configuration: quadratic MLS in every inner row ('same'),
+linear MLS in the inner rows within 2h of the free surface ('linear') and the same with their
+pressure part scaled to their source (--row-bias corrected: 'linear corrected'). Writes
 bench/results/projection_spectrum{_quick,_<n>x<2n>}{_run_linear}{_dt<dt*>}{_<run args>}.{json,md}.
 """
 import dataclasses
@@ -34,19 +35,24 @@ import numpy as np
 from harness import arg_parser, md_table, write_results
 
 H = 0.6
-ROWS = ("same", "linear")
+ROWS = ("same", "linear", "linear corrected")
+ROW_NAMES = {"same": "quadratic", "linear": "linear", "linear corrected": "linear, corrected"}
 
 
-def projection_map(step, surface_linear):
+def projection_map(step, option):
     """(A, fluid indices, row system) of the step held at the correction: A maps the fluid's
-    u* (2 per particle, x then y) to u^{n+1} with the given choice of the near-surface rows."""
+    u* (2 per particle, x then y) to u^{n+1} with the given choice of the near-surface rows
+    (one of ROWS)."""
+    surface_linear = option != "same"
     from isph_petsc.kernels.gradients import corrected_gradient
     from isph_petsc.particles import DUMMY
     from isph_petsc.pressure_system import assemble_pressure_system
     from isph_petsc.stages.projection import source_gamma, source_velocity
     particles, state, arrays, scene = step.particles, step.state, step.arrays, step.scene
     stepper = step.stepper
-    numerics = dataclasses.replace(scene.numerics, surface_linear=surface_linear)
+    numerics = dataclasses.replace(scene.numerics, surface_linear=surface_linear,
+                                   row_bias="corrected" if option == "linear corrected"
+                                   else "raw")
     low = arrays["near"] if surface_linear else None
     gamma = source_gamma(scene)
     n = len(particles)
@@ -143,7 +149,7 @@ def main():
         if step.number in steps:
             for option in ROWS:
                 t0 = time.perf_counter()
-                amap, fl, base = projection_map(step, option == "linear")
+                amap, fl, base = projection_map(step, option)
                 rows.append({"step": step.number,
                              "t_star": step.time / (H / 9.81) ** 0.5, "fluid": int(fl.size),
                              "rows": option, **figures(step, amap, fl, base),
@@ -169,13 +175,13 @@ def main():
           f"{a.run_surface_mls or 'the default'}"
           + (f", further options: `{a.run_args}`" if extra else "")
           + f", steps {' '.join(map(str, steps))}. The projection's map u* -> u^(n+1) held at "
-          "each step, for both choices of the near-surface rows (an exact projection: spectral "
+          "each step, for each choice of the near-surface rows (an exact projection: spectral "
           "radius 1, sigma_max 1, no growing block, ke ratio <= 1)\n\n"
           + md_table(["step", "t*", "rows near the surface", "spectral radius", "eigenvalues > "
                       "1.001", "sigma_max (mass norm)", "growing 2x2 blocks (near surface)",
                       "largest block", "ke ratio of u*"],
-                     [[r["step"], f"{r['t_star']:.2f}", "quadratic" if r["rows"] == "same"
-                       else "linear", f"{r['spectral_radius']:.4f}",
+                     [[r["step"], f"{r['t_star']:.2f}", ROW_NAMES[r["rows"]],
+                       f"{r['spectral_radius']:.4f}",
                        r["eigenvalues_above_1.001"], f"{r['sigma_max']:.3f}",
                        f"{r['growing_blocks']} ({r['growing_blocks_near_surface']})",
                        f"{r['largest_block']:.4f}", f"{r['ke_ratio']:.5f}"] for r in rows]))

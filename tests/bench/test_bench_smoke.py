@@ -175,8 +175,8 @@ def test_energy_study_quick(tmp_path, adaptive):
 
 
 def test_projection_spectrum_quick(tmp_path):
-    """The projection-map analysis on its short run: both row options at both held steps, the
-    files name their commit, and the map is the code's: every fluid velocity the rows' source
+    """The projection-map analysis on its short run: the three row options at both held steps,
+    the files name their commit, and the map is the code's: every fluid velocity the rows' source
     does not see (its null space, of dimension at least 2 n_fluid - n_rows) passes the step
     unchanged, eigenvalue 1 to rounding (a map built with the affine part, or with the wrong
     columns, fails this)."""
@@ -186,8 +186,9 @@ def test_projection_spectrum_quick(tmp_path):
     data = json.loads((tmp_path / "projection_spectrum_quick.json").read_text())
     check_provenance(data["provenance"], "projection_spectrum")
     rows = data["rows"]
-    assert [(r["step"], r["rows"]) for r in rows] == [(100, "same"), (100, "linear"),
-                                                        (300, "same"), (300, "linear")]
+    assert [(r["step"], r["rows"]) for r in rows] == [
+        (step, option) for step in (100, 300)
+        for option in ("same", "linear", "linear corrected")]
     for r in rows:
         assert r["eigenvalues_at_1"] >= 2 * r["fluid"] - r["n_rows"], r
     assert "| step | t* |" in (tmp_path / "projection_spectrum_quick.md").read_text()
