@@ -71,7 +71,9 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
     4.3 times too weak for its source. With ``bias_corrected`` the row's pressure part is
     scaled by R_i^2 / (R_i^2 + mean_k m_k - m_c), which makes it consistent for the Laplacian
     (the isotropic part of the Hessian; exact on a quadratic p whenever the moments are
-    isotropic). A factor outside [1/8, 8] (a degenerate support) leaves the row as it is."""
+    isotropic). Only linear and Shepard fits carry the term (a quadratic fit's m_k is 0, so a
+    row of quadratic fits is left bit for bit as it is); a factor outside [1/8, 8] (a
+    degenerate support) leaves the row as it is."""
     Ri = R[i]
     inv_n = 1.0 / ntheta
     src = 0.0
@@ -86,26 +88,28 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         counts[used + COUNT_ORDER_OFFSET] += 1
         px = Ri * ex
         py = Ri * ey
+        biased = bias_corrected and (used == ORDER_LINEAR or used == ORDER_SHEPARD)
         for s in range(nc):
             f = F[s]
             if f != 0.0:
                 acc[s] += f * inv_n
                 j = cand[s]
                 src += f * (ustar[j, 0] * ex + ustar[j, 1] * ey)
-                if bias_corrected:
+                if biased:
                     bias += f * inv_n * ((rel[s, 0] - px) ** 2 + (rel[s, 1] - py) ** 2)
     if nodal_centre:
         acc[0] -= 1.0       # cand[0] is i itself
     else:
         used = mls_point(0.0, 0.0, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
         counts[used + COUNT_ORDER_OFFSET] += 1
+        biased = bias_corrected and (used == ORDER_LINEAR or used == ORDER_SHEPARD)
         for s in range(nc):
             acc[s] -= F[s]
-            if bias_corrected:
+            if biased:
                 bias -= F[s] * (rel[s, 0] ** 2 + rel[s, 1] ** 2)
-    if bias_corrected:
+    if bias != 0.0:
         factor = Ri * Ri / (Ri * Ri + bias) if Ri * Ri + bias > 0.0 else 0.0
-        if 0.125 <= factor <= 8.0 and factor != 1.0:
+        if 0.125 <= factor <= 8.0:
             for s in range(nc):
                 acc[s] *= factor
     return src * Ri * 0.5 * inv_n
