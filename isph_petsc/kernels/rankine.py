@@ -83,11 +83,10 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         th = 2.0 * math.pi * (k + 0.5) * inv_n
         ex = math.cos(th)
         ey = math.sin(th)
-        used = mls_point(Ri * ex, Ri * ey, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M,
-                         a, Mp)
-        counts[used + COUNT_ORDER_OFFSET] += 1
         px = Ri * ex
         py = Ri * ey
+        used = mls_point(px, py, cand, nc, rel, qc, Qc, vol, h, kernel, order, F, M, a, Mp)
+        counts[used + COUNT_ORDER_OFFSET] += 1
         biased = bias_corrected and (used == ORDER_LINEAR or used == ORDER_SHEPARD)
         for s in range(nc):
             f = F[s]
