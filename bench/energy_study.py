@@ -65,6 +65,10 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
                 "unbiased"],
             "row bias corrected": ["--row-bias", "corrected"],
+            # the rows as interpolated, the default before 2026-12-22 (variants above that do
+            # not name a row bias meant these rows when their results were made)
+            "row bias raw": ["--row-bias", "raw"],
+            "surface linear + row bias raw": ["--surface-mls", "linear", "--row-bias", "raw"],
             "surface linear + row bias corrected": ["--surface-mls", "linear", "--row-bias",
                                                     "corrected"],
             "surface linear + continuity + unbiased carry + row bias corrected": [

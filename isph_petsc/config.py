@@ -30,7 +30,7 @@ NUMERICS_DEFAULTS = {
     "centre": "mls",             # centre term of the inner rows: mls (interpolated) | nodal (p_i)
     "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
     "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
-    "row_bias": "raw",           # inner rows' pressure part: as interpolated | scaled to the source
+    "row_bias": "corrected",     # inner rows' pressure part: scaled to the source | as interpolated
 }
 
 
@@ -149,11 +149,11 @@ COMMON_PARAMS = (
     Param("surface_mls", str, "linear" if NUMERICS_DEFAULTS["surface_linear"] else "same",
           "MLS order of the inner rows within 2h of the free surface: linear, or the same as "
           "--mls", choices=("linear", "same")),
-    Param("row_bias", str, NUMERICS_DEFAULTS["row_bias"], "the inner rows' pressure part: raw "
-          "(as interpolated: with the nodal centre and linear MLS, as in the rows near the "
-          "surface, 4.3 times the Laplacian its source asks for) or corrected (scaled by R^2 / "
-          "(R^2 + the interpolation's second moment), consistent for the Laplacian with any "
-          "MLS order; docs/design_findings.md, seventh pass)", choices=("raw", "corrected")),
+    Param("row_bias", str, NUMERICS_DEFAULTS["row_bias"], "the inner rows' pressure part: "
+          "corrected (scaled by R^2 / (R^2 + the interpolation's second moment), consistent for "
+          "the Laplacian with any MLS order) or raw (as interpolated: with the nodal centre and "
+          "linear MLS, as in the rows near the surface, 4.3 times the Laplacian its source asks "
+          "for; docs/design_findings.md, seventh pass)", choices=("corrected", "raw")),
     Param("waterline_dirichlet", bool, NUMERICS_DEFAULTS["waterline_dirichlet"], "wall "
           "particles at or above the water line (nearest fluid particle on the free surface) "
           "get p = 0 (measured in docs/design_findings.md)"),

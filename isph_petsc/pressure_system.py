@@ -233,11 +233,13 @@ MLS_COUNTED_ORDERS = {"quadratic": ORDER_QUADRATIC, "linear": ORDER_LINEAR,
 
 def row_counts(counts):
     """{name: count} of rankine.assemble_rows' counts array: the MLS evaluations by the order
-    used and the rows replaced by interpolation rows (this rank's rows)."""
+    used, the rows replaced by interpolation rows and the inner rows left without their bias
+    correction (this rank's rows)."""
     out = {name: int(counts[rankine.COUNT_ORDER_OFFSET + order])
            for name, order in MLS_COUNTED_ORDERS.items()}
     out["neumann_to_interp"] = int(counts[rankine.COUNT_NEUMANN_TO_INTERP])
     out["inner_to_interp"] = int(counts[rankine.COUNT_INNER_TO_INTERP])
+    out["bias_unscaled"] = int(counts[rankine.COUNT_BIAS_UNSCALED])
     return out
 
 

@@ -22,6 +22,8 @@ CORRECTION_COUNTERS = {
                      "water, a lone droplet), made regular by pinning one particle to p = 0",
     "inner_to_interp": "inner fluid rows whose Rankine row lost its diagonal dominance, "
                        "replaced by a Shepard interpolation of the neighbours",
+    "row_bias_unscaled": "inner rows whose bias correction (--row-bias corrected) had a factor "
+                         "outside [1/8, 8], a degenerate support, and were left unscaled",
     "neumann_to_interp": "wall Neumann rows with a singular moment matrix, replaced by "
                          "interpolation rows",
     "mls_linear": "MLS evaluations (circle points and centres) done at linear order instead of "
@@ -43,6 +45,7 @@ CORRECTION_COUNTERS = {
 }
 # the pressure system's counters: name -> key of PressureSystem.mls_counts (None: .pinned)
 SYSTEM_COUNTERS = {"pinned_blocks": None, "inner_to_interp": "inner_to_interp",
+                   "row_bias_unscaled": "bias_unscaled",
                    "neumann_to_interp": "neumann_to_interp", "mls_linear": "linear",
                    "mls_shepard": "shepard", "mls_kernel": "kernel", "mls_no_nodes": "no_nodes",
                    "mls_quadratic": "quadratic"}

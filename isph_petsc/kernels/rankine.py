@@ -48,8 +48,10 @@ ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: 
                   INTERP: "interp"}
 # The entries of the ``counts`` array that assemble_rows returns: counts[order +
 # COUNT_ORDER_OFFSET] the MLS evaluations that used each order (ORDER_NONE at index 0), then the
-# rows converted to interpolation rows.
+# rows converted to interpolation rows, and the inner rows whose bias factor (``_inner_row``) fell
+# outside [1/8, 8] and were left unscaled.
 COUNT_ORDER_OFFSET = -ORDER_NONE
+COUNT_BIAS_UNSCALED = 17
 COUNT_INNER_TO_INTERP = 18
 COUNT_NEUMANN_TO_INTERP = 19
 N_COUNTS = 20
@@ -73,7 +75,7 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
     (the isotropic part of the Hessian; exact on a quadratic p whenever the moments are
     isotropic). Only linear and Shepard fits carry the term (a quadratic fit's m_k is 0, so a
     row of quadratic fits is left bit for bit as it is); a factor outside [1/8, 8] (a
-    degenerate support) leaves the row as it is."""
+    degenerate support) leaves the row as it is, counted in counts[COUNT_BIAS_UNSCALED]."""
     Ri = R[i]
     inv_n = 1.0 / ntheta
     src = 0.0
@@ -111,6 +113,8 @@ def _inner_row(i, cand, nc, x, vol, R, ustar, h, kernel, order, ntheta, acc, F, 
         if 0.125 <= factor <= 8.0:
             for s in range(nc):
                 acc[s] *= factor
+        else:
+            counts[COUNT_BIAS_UNSCALED] += 1
     return src * Ri * 0.5 * inv_n
 
 

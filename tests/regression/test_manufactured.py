@@ -32,8 +32,10 @@ def test_nodal_centre_is_second_order_too(petsc_solver, jitter):
 
 def test_linear_mls_does_not_converge(petsc_solver):
     # the design note's key finding: linear-consistent interpolation stalls (O(1) Laplacian error)
+    # in rows taken as interpolated (--row-bias raw; the corrected rows are tested below)
     ns = np.array([20, 40, 80])
-    err = np.array([manufactured.solve(n, Numerics(mls="linear"), petsc_solver)[0] for n in ns])
+    err = np.array([manufactured.solve(n, Numerics(mls="linear", row_bias="raw"),
+                                       petsc_solver)[0] for n in ns])
     assert np.polyfit(np.log(1.0 / ns), np.log(err), 1)[0] < 1.0
 
 
@@ -46,7 +48,8 @@ def test_linear_rows_with_the_nodal_centre_converge_once_bias_corrected(petsc_so
     # R^2 / (R^2 + m), the row is a consistent Laplacian, so the error must fall at second order
     # (the order >= 1.8), as with quadratic MLS; rows near the free surface use it.
     ns = np.array([20, 40, 80])
-    raw = np.array([manufactured.solve(n, Numerics(centre="nodal", mls="linear"), petsc_solver,
+    raw = np.array([manufactured.solve(n, Numerics(centre="nodal", mls="linear", row_bias="raw"),
+                                       petsc_solver,
                                        jitter=jitter)[0] for n in ns])
     fixed = np.array([manufactured.solve(n, Numerics(centre="nodal", mls="linear",
                                                      row_bias="corrected"),
