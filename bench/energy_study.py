@@ -74,6 +74,11 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + continuity + unbiased carry + row bias corrected": [
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
                 "unbiased", "--row-bias", "corrected"],
+            # the row bias is corrected by default from 2026-12-22 (so the next two have it)
+            "sheet rows blended": ["--sheet-rows", "blended"],
+            "surface linear + continuity + unbiased carry + sheet rows blended": [
+                "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
+                "unbiased", "--sheet-rows", "blended"],
             "free slip off": ["--free-slip", "false"],
             "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")

@@ -31,6 +31,7 @@ NUMERICS_DEFAULTS = {
     "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
     "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
     "row_bias": "corrected",     # inner rows' pressure part: scaled to the source | as interpolated
+    "sheet_rows": "inner",       # inner rows in sheets and spray: as they are | blended to p = 0
 }
 
 
@@ -154,6 +155,12 @@ COMMON_PARAMS = (
           "the Laplacian with any MLS order) or raw (as interpolated: with the nodal centre and "
           "linear MLS, as in the rows near the surface, 4.3 times the Laplacian its source asks "
           "for; docs/design_findings.md, seventh pass)", choices=("corrected", "raw")),
+    Param("sheet_rows", str, NUMERICS_DEFAULTS["sheet_rows"], "the inner rows of particles in "
+          "thin sheets and spray: inner (as every inner row) or blended (the row times w plus "
+          "(1 - w) times the free surface's p = 0, w = (lambda - 0.2) / 0.55 clipped to [0, 1], "
+          "lambda the smallest eigenvalue of the kernel-correction matrix: Marrone et al. "
+          "2010's band 0.2-0.75 near the free surface; 1 in a full support)",
+          choices=("inner", "blended")),
     Param("waterline_dirichlet", bool, NUMERICS_DEFAULTS["waterline_dirichlet"], "wall "
           "particles at or above the water line (nearest fluid particle on the free surface) "
           "get p = 0 (measured in docs/design_findings.md)"),

@@ -10,6 +10,7 @@ import numpy as np
 
 from .config import NUMERICS_DEFAULTS
 from .kernels import rankine
+from .kernels.gradients import correction_eigenvalue
 from .kernels.graph import blocks_without_dirichlet, particle_components
 from .kernels.mls import (MLS_ORDERS, ORDER_KERNEL, ORDER_LINEAR, ORDER_NONE, ORDER_QUADRATIC,
                           ORDER_SHEPARD)
@@ -43,6 +44,9 @@ class Numerics:
     waterline_dirichlet: bool = _D["waterline_dirichlet"]
     # raw | corrected: inner rows' pressure part scaled to their source's Laplacian
     row_bias: str = _D["row_bias"]
+    # inner | blended: inner rows in sheets and spray (Marrone's lambda below 0.75) blended
+    # towards the free surface's p = 0 (sheet_weights)
+    sheet_rows: str = _D["sheet_rows"]
 
     def h(self, dx):
         """The smoothing length h [m] at spacing dx [m]."""
@@ -156,6 +160,7 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
     wall_rhs, dummy_value = boundary_data(particles, ustar, wall_vel, rho0, dt)
     p_given = np.zeros(len(particles)) if p_dirichlet is None else p_dirichlet
     low = np.zeros(len(particles), np.bool_) if low_order is None else low_order
+    blend = sheet_weights(particles, nbr, numerics, dx, row_kind)
     pinned = 0
     pin_mask = np.zeros(len(particles), np.bool_)
     for _ in range(2):
@@ -173,7 +178,7 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
             nbr[1], numerics.h(dx), KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls],
             numerics.n_theta, gamma, 1.0 - gamma if div_weight is None else div_weight, rho0,
             dt, dx, numerics.equilibrate,
-            numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected")
+            numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected", blend)
         if distributed:
             singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,
                                                          row_particle, row_of, dlink)
@@ -194,6 +199,31 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
                           mls_counts=row_counts(counts), dummy_value=dummy_value,
                           pinned=pinned, pinned_mask=pin_mask, row_start=row_start,
                           n_global=rhs.shape[0] if n_global is None else n_global)
+
+
+# Marrone et al. (2010): the kernel-correction matrix's smallest eigenvalue lambda is below 0.2 on
+# the free surface and between 0.2 and 0.75 near it (about 0.5 on a flat surface here, 0.9 one
+# layer below it, 1 in a full support, 0.83-0.88 one layer below at 30 % jitter)
+SHEET_LAMBDA_SURFACE = 0.2
+SHEET_LAMBDA_FULL = 0.75
+
+
+def sheet_weights(particles, nbr, numerics, dx, row_kind):
+    """Per particle, the weight w of its inner row against the free surface's p = 0 with
+    --sheet-rows blended: (lambda - 0.2) / 0.55 clipped to [0, 1] for the owned inner rows,
+    lambda Marrone's smallest eigenvalue of the kernel-correction matrix at the particles'
+    positions (kernels.gradients.correction_eigenvalue); 1 everywhere with --sheet-rows inner."""
+    blend = np.ones(len(particles))
+    if numerics.sheet_rows != "blended":
+        return blend
+    rows = np.zeros(len(particles), np.bool_)
+    rows[: particles.n_owned] = row_kind[: particles.n_owned] == rankine.INNER
+    lam = np.ones(len(particles))
+    correction_eigenvalue(particles.x, particles.vol, rows, nbr[0], nbr[1], numerics.h(dx),
+                          KERNEL_IDS[numerics.kernel], lam)
+    blend[rows] = np.clip((lam[rows] - SHEET_LAMBDA_SURFACE)
+                          / (SHEET_LAMBDA_FULL - SHEET_LAMBDA_SURFACE), 0.0, 1.0)
+    return blend
 
 
 def classify(particles, nbr, numerics, dx, decomp=None):
@@ -240,6 +270,7 @@ def row_counts(counts):
     out["neumann_to_interp"] = int(counts[rankine.COUNT_NEUMANN_TO_INTERP])
     out["inner_to_interp"] = int(counts[rankine.COUNT_INNER_TO_INTERP])
     out["bias_unscaled"] = int(counts[rankine.COUNT_BIAS_UNSCALED])
+    out["sheet_blended"] = int(counts[rankine.COUNT_SHEET_BLENDED])
     return out
 
 

@@ -24,6 +24,8 @@ CORRECTION_COUNTERS = {
                        "replaced by a Shepard interpolation of the neighbours",
     "row_bias_unscaled": "inner rows whose bias correction (--row-bias corrected) had a factor "
                          "outside [1/8, 8], a degenerate support, and were left unscaled",
+    "sheet_rows_blended": "inner rows in sheets and spray blended towards p = 0 (--sheet-rows "
+                          "blended: Marrone's lambda below 0.75)",
     "neumann_to_interp": "wall Neumann rows with a singular moment matrix, replaced by "
                          "interpolation rows",
     "mls_linear": "MLS evaluations (circle points and centres) done at linear order instead of "
@@ -45,7 +47,7 @@ CORRECTION_COUNTERS = {
 }
 # the pressure system's counters: name -> key of PressureSystem.mls_counts (None: .pinned)
 SYSTEM_COUNTERS = {"pinned_blocks": None, "inner_to_interp": "inner_to_interp",
-                   "row_bias_unscaled": "bias_unscaled",
+                   "row_bias_unscaled": "bias_unscaled", "sheet_rows_blended": "sheet_blended",
                    "neumann_to_interp": "neumann_to_interp", "mls_linear": "linear",
                    "mls_shepard": "shepard", "mls_kernel": "kernel", "mls_no_nodes": "no_nodes",
                    "mls_quadratic": "quadratic"}

@@ -39,7 +39,7 @@ def numerics_from(params):
     None takes Numerics()'s default)."""
     pick = {k: params.get(k) for k in ("kernel", "h_factor", "r_factor", "n_theta", "mls",
                                        "equilibrate", "centre", "waterline_dirichlet",
-                                       "row_bias")}
+                                       "row_bias", "sheet_rows")}
     if params.get("surface_mls") is not None:
         pick["surface_linear"] = params["surface_mls"] == "linear"
     return dataclasses.replace(Numerics(), **{k: v for k, v in pick.items() if v is not None})

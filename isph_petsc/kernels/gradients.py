@@ -94,6 +94,28 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
 
 
 @njit(cache=True)
+def correction_eigenvalue(x, vol, rows, nbr_ptr, nbr_idx, h, kernel, out):
+    """out[i] = the smallest eigenvalue of the kernel-correction matrix B_i = sum_j V_j
+    (x_j - x_i) (x) grad_i W_ij (corrected_gradient's; symmetric, since grad W is radial) for
+    the rows with ``rows[i]`` set: 1 in a full support, about 0.5 on a flat free surface, near
+    0 for an isolated particle (Marrone et al. 2010's lambda, their free-surface indicator:
+    below 0.2 on the surface, 0.2-0.75 near it). Dimensionless; other entries untouched."""
+    for i in range(x.shape[0]):
+        if not rows[i]:
+            continue
+        b00 = 0.0
+        b01 = 0.0
+        b11 = 0.0
+        for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            c, rx, ry = pair_gradient(x, vol, i, nbr_idx[s], h, kernel)
+            b00 -= c * rx * rx
+            b01 -= c * rx * ry
+            b11 -= c * ry * ry
+        half_trace = 0.5 * (b00 + b11)
+        out[i] = half_trace - math.sqrt(0.25 * (b00 - b11) ** 2 + b01 * b01)
+
+
+@njit(cache=True)
 def corrected_divergence(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, out):
     """div u_i = tr(B_i^{-1} sum_j V_j grad_i W_ij (x) (u_j - u_i)) [1/s] (u [m/s], x, h [m],
     vol [m^2]): the trace of the kernel-corrected velocity gradient (corrected_gradient's B_i,

@@ -49,8 +49,9 @@ ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: 
 # The entries of the ``counts`` array that assemble_rows returns: counts[order +
 # COUNT_ORDER_OFFSET] the MLS evaluations that used each order (ORDER_NONE at index 0), then the
 # rows converted to interpolation rows, and the inner rows whose bias factor (``_inner_row``) fell
-# outside [1/8, 8] and were left unscaled.
+# outside [1/8, 8] and were left unscaled, and the inner rows blended towards p = 0 (blend < 1).
 COUNT_ORDER_OFFSET = -ORDER_NONE
+COUNT_SHEET_BLENDED = 16
 COUNT_BIAS_UNSCALED = 17
 COUNT_INNER_TO_INTERP = 18
 COUNT_NEUMANN_TO_INTERP = 19
@@ -325,7 +326,7 @@ def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dumm
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
                   gamma, div_weight, rho0, dt, dx, equilibrate, nodal_centre, used_type,
-                  low_order, bias_corrected):
+                  low_order, bias_corrected, blend):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
     ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
@@ -341,7 +342,9 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     MIN_DIAGONAL_RATIO_*). used_type[i] receives the row kind actually assembled for particle
     i (row_type with those conversions). Inner rows with low_order[i] set use linear MLS at
     most (rows next to the free surface). bias_corrected: the inner rows' pressure part is
-    scaled to the source's Laplacian (``_inner_row``).
+    scaled to the source's Laplacian (``_inner_row``). blend[i] < 1 makes particle i's inner
+    row blend[i] times itself plus (1 - blend[i]) times the free surface's p_i = 0, in the
+    equilibrated row's units (pressure_system.sheet_weights: rows in thin sheets and spray).
     """
     nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
     indptr = np.zeros(nrows + 1, np.int64)
@@ -393,6 +396,14 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
                 Ri = R[i]
                 b = gamma * (rho0 - rho_star[i]) * Ri * Ri / (4.0 * dt * dt) \
                     + div_weight * rho0 / dt * src
+                w = blend[i]
+                if w < 1.0:
+                    # -R^2/(4 dx^2) p_i is p_i itself once scaled by -4 dx^2/R^2
+                    counts[COUNT_SHEET_BLENDED] += 1
+                    for s in range(nc):
+                        acc[s] *= w
+                    acc[0] -= (1.0 - w) * Ri * Ri / (4.0 * dx * dx)
+                    b *= w
                 if equilibrate:
                     scale = -4.0 * dx * dx / (Ri * Ri)
         if row_kind == INTERP:

@@ -9,7 +9,7 @@ from isph_petsc.pressure_system import Numerics, global_rows, neighbours
 from reference_rows import classify_rows, rankine_radius
 
 
-def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0):
+def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0, blend=None):
     dx = 0.1
     k = np.arange(12)
     I, J = np.meshgrid(k, k)
@@ -27,7 +27,7 @@ def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamm
     out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
                                 u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
                                 gamma, 1.0 - gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy(),
-                                np.zeros(m, bool), False)
+                                np.zeros(m, bool), False, np.ones(m) if blend is None else blend)
     # rows whose whole stencil lies inside the cloud
     inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
     return x, R, out, inner
@@ -150,3 +150,53 @@ def test_rankine_divergence_is_the_assembled_source():
     assert inner.sum() > 100
     expected = rho0 / dt * system.R[rows] ** 2 / 4 * d[rows]
     assert np.allclose(system.rhs[inner], expected[inner], rtol=1e-10, atol=0.0)
+
+
+def test_blended_row_is_the_weighted_sum_of_the_inner_row_and_the_surface_condition():
+    # --sheet-rows blended: a row of weight w is w (equilibrated inner row) + (1 - w) p_i = 0,
+    # right-hand side w b: w = 1 leaves the row bit for bit, w = 0 is the free surface's row
+    ustar = lambda x: np.column_stack([np.sin(3 * x[:, 0]), x[:, 1] ** 2])   # noqa: E731
+    x, R, (ip, cols, vals, rhs, rowp, *_), inner = rows_on_cloud(0.1, equilibrate=True,
+                                                                 ustar=ustar, gamma=0.1)
+    blend = np.ones(len(x))
+    i, k = inner[0], inner[1]
+    blend[i], blend[k] = 0.0, 0.3
+    _, _, (ip2, cols2, vals2, rhs2, *_), _ = rows_on_cloud(0.1, equilibrate=True, ustar=ustar,
+                                                           gamma=0.1, blend=blend)
+    def dense(ip, cols, vals, r):
+        row = np.zeros(len(x))
+        np.add.at(row, cols[ip[r]:ip[r + 1]], vals[ip[r]:ip[r + 1]])
+        return row
+
+    for r in range(len(rhs)):
+        w = blend[rowp[r]]
+        row, row2 = dense(ip, cols, vals, r), dense(ip2, cols2, vals2, r)
+        if w == 1.0:
+            assert np.array_equal(row, row2) and rhs[r] == rhs2[r]
+        else:
+            expected = w * row
+            expected[rowp[r]] += 1.0 - w
+            assert np.allclose(row2, expected, rtol=1e-12, atol=1e-12)
+            assert np.isclose(rhs2[r], w * rhs[r], rtol=1e-12, atol=0.0)
+
+
+def test_sheet_weights_leave_the_bulk_and_the_layer_below_the_surface_as_they_are():
+    # Marrone's lambda: about 0.5 on a flat surface, 0.9 one layer below, 1 inside (measured
+    # here with the cubic kernel, h = 1.3 dx), so only rows whose support is mostly empty blend
+    from isph_petsc.pressure_system import sheet_weights
+    dx = 0.1
+    I, J = np.meshgrid(np.arange(20), np.arange(8))
+    x = np.column_stack([I.ravel(), J.ravel()]) * dx
+    x = np.vstack([x, [[1.0, 1.6], [1.05, 1.6]]])     # a pair of spray particles above it
+    m = len(x)
+    ps = ParticleSet(x=x, kind=np.full(m, FLUID, np.int8), vol=np.full(m, dx * dx),
+                     gid=np.arange(m))
+    num = Numerics(sheet_rows="blended")
+    nbr = neighbours(ps, num, dx)
+    rt = np.full(m, rankine.INNER, np.int8)
+    w = sheet_weights(ps, nbr, num, dx, rt)
+    below = (np.abs(x[:, 1] - 0.6) < 1e-9) & (x[:, 0] > 0.4) & (x[:, 0] < 1.5)
+    bulk = (x[:, 1] > 0.15) & (x[:, 1] < 0.55) & (x[:, 0] > 0.4) & (x[:, 0] < 1.5)
+    assert np.all(w[below | bulk] == 1.0)
+    assert np.all(w[-2:] == 0.0)            # two particles alone: lambda far below 0.2
+    assert np.all(sheet_weights(ps, nbr, Numerics(), dx, rt) == 1.0)
