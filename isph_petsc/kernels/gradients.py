@@ -47,6 +47,13 @@ def pair_gradient(x, vol, i, j, h, kernel):
 
 
 @njit(cache=True, inline="always")
+def add_pair_moment(b00, b01, b11, c, rx, ry):
+    """The correction matrix B after adding the pair (c, rx, ry) of pair_gradient: grad W is
+    radial, so B = -sum V c r r^T is symmetric (its three entries are returned)."""
+    return b00 - c * rx * rx, b01 - c * rx * ry, b11 - c * ry * ry
+
+
+@njit(cache=True, inline="always")
 def solve_correction(b00, b01, b11, sx, sy, min_det):
     """B^{-1} s for the symmetric correction matrix B = [[b00, b01], [b01, b11]]; s itself
     (uncorrected) when det(B) <= min_det. Returns (gx, gy, corrected)."""
@@ -81,10 +88,7 @@ def corrected_gradient(x, vol, f, rows, nbr_ptr, nbr_idx, h, kernel, out, n_unco
             df = f[nbr_idx[s]] - f[i]
             gx += df * c * rx
             gy += df * c * ry
-            # grad W is radial, so B = -sum V c r r^T is symmetric
-            b00 -= c * rx * rx
-            b01 -= c * rx * ry
-            b11 -= c * ry * ry
+            b00, b01, b11 = add_pair_moment(b00, b01, b11, c, rx, ry)
         gx, gy, ok = solve_correction(b00, b01, b11, gx, gy, MIN_CORRECTION_DET)
         out[i, 0] = gx
         out[i, 1] = gy
@@ -108,9 +112,7 @@ def correction_eigenvalue(x, vol, rows, nbr_ptr, nbr_idx, h, kernel, out):
         b11 = 0.0
         for s in range(nbr_ptr[i], nbr_ptr[i + 1]):
             c, rx, ry = pair_gradient(x, vol, i, nbr_idx[s], h, kernel)
-            b00 -= c * rx * rx
-            b01 -= c * rx * ry
-            b11 -= c * ry * ry
+            b00, b01, b11 = add_pair_moment(b00, b01, b11, c, rx, ry)
         half_trace = 0.5 * (b00 + b11)
         out[i] = half_trace - math.sqrt(0.25 * (b00 - b11) ** 2 + b01 * b01)
 
@@ -143,9 +145,7 @@ def corrected_divergence(x, vol, u, rows, nbr_ptr, nbr_idx, h, kernel, out):
             sxy += dux * c * ry
             syx += duy * c * rx
             syy += duy * c * ry
-            b00 -= c * rx * rx
-            b01 -= c * rx * ry
-            b11 -= c * ry * ry
+            b00, b01, b11 = add_pair_moment(b00, b01, b11, c, rx, ry)
         gxx, _, _ = solve_correction(b00, b01, b11, sxx, sxy, MIN_CORRECTION_DET)
         _, gyy, _ = solve_correction(b00, b01, b11, syx, syy, MIN_CORRECTION_DET)
         out[i] = gxx + gyy

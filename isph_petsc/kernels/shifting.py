@@ -4,7 +4,7 @@ import math
 from numba import njit
 
 from ..particles import FLUID, WALL
-from .gradients import pair_gradient, solve_correction
+from .gradients import add_pair_moment, pair_gradient, solve_correction
 from .sph import kernel_dwdr, kernel_value
 
 
@@ -171,9 +171,7 @@ def velocity_change_of_shift(x, vol, u, shift, rows, kind, nbr_ptr, nbr_idx, h, 
             s01 += du * c * ry
             s10 += dv * c * rx
             s11 += dv * c * ry
-            b00 -= c * rx * rx
-            b01 -= c * rx * ry
-            b11 -= c * ry * ry
+            b00, b01, b11 = add_pair_moment(b00, b01, b11, c, rx, ry)
         gux, guy, _ = solve_correction(b00, b01, b11, s00, s01, min_det)
         gvx, gvy, _ = solve_correction(b00, b01, b11, s10, s11, min_det)
         du = shift[i, 0] * gux + shift[i, 1] * guy
