@@ -156,11 +156,14 @@ COMMON_PARAMS = (
           "linear MLS, as in the rows near the surface, 4.3 times the Laplacian its source asks "
           "for; docs/design_findings.md, seventh pass)", choices=("corrected", "raw")),
     Param("sheet_rows", str, NUMERICS_DEFAULTS["sheet_rows"], "the inner rows of particles in "
-          "thin sheets and spray: inner (as every inner row) or blended (the row times w plus "
-          "(1 - w) times the free surface's p = 0, w = (lambda - 0.2) / 0.55 clipped to [0, 1], "
-          "lambda the smallest eigenvalue of the kernel-correction matrix: Marrone et al. "
-          "2010's band 0.2-0.75 near the free surface; 1 in a full support)",
-          choices=("inner", "blended")),
+          "thin sheets and spray: inner (as every inner row), or the row times w plus (1 - w) "
+          "times a target: blended (the free surface's p = 0), blended-interp (the Shepard "
+          "interpolation row of the neighbours) or blended-interp-linear (their linear MLS "
+          "interpolation); w = (lambda - 0.2) / 0.55 clipped to [0, 1], lambda the smallest "
+          "eigenvalue of the kernel-correction matrix (Marrone et al. 2010's band 0.2-0.75 near "
+          "the free surface; 1 in a full support). Measured, none a remedy yet: "
+          "docs/design_findings.md, eighth pass",
+          choices=("inner", "blended", "blended-interp", "blended-interp-linear")),
     Param("waterline_dirichlet", bool, NUMERICS_DEFAULTS["waterline_dirichlet"], "wall "
           "particles at or above the water line (nearest fluid particle on the free surface) "
           "get p = 0 (measured in docs/design_findings.md)"),

@@ -44,8 +44,9 @@ class Numerics:
     waterline_dirichlet: bool = _D["waterline_dirichlet"]
     # raw | corrected: inner rows' pressure part scaled to their source's Laplacian
     row_bias: str = _D["row_bias"]
-    # inner | blended: inner rows in sheets and spray (Marrone's lambda below 0.75) blended
-    # towards the free surface's p = 0 (sheet_weights)
+    # inner | blended | blended-interp | blended-interp-linear: inner rows in sheets and spray
+    # (Marrone's lambda below 0.75) blended towards the free surface's p = 0, or towards the
+    # Shepard or linear MLS interpolation of their neighbours (sheet_weights)
     sheet_rows: str = _D["sheet_rows"]
 
     def h(self, dx):
@@ -178,7 +179,9 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
             nbr[1], numerics.h(dx), KERNEL_IDS[numerics.kernel], MLS_ORDERS[numerics.mls],
             numerics.n_theta, gamma, 1.0 - gamma if div_weight is None else div_weight, rho0,
             dt, dx, numerics.equilibrate,
-            numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected", blend)
+            numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected", blend,
+            numerics.sheet_rows.startswith("blended-interp"),
+            numerics.sheet_rows == "blended-interp-linear")
         if distributed:
             singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,
                                                          row_particle, row_of, dlink)
@@ -210,11 +213,11 @@ SHEET_LAMBDA_FULL = 0.75
 
 def sheet_weights(particles, nbr, numerics, dx, row_kind):
     """Per particle, the weight w of its inner row against the free surface's p = 0 with
-    --sheet-rows blended: (lambda - 0.2) / 0.55 clipped to [0, 1] for the owned inner rows,
+    --sheet-rows other than inner: (lambda - 0.2) / 0.55 clipped to [0, 1] for the owned inner rows,
     lambda Marrone's smallest eigenvalue of the kernel-correction matrix at the particles'
     positions (kernels.gradients.correction_eigenvalue); 1 everywhere with --sheet-rows inner."""
     blend = np.ones(len(particles))
-    if numerics.sheet_rows != "blended":
+    if numerics.sheet_rows == "inner":
         return blend
     rows = np.zeros(len(particles), np.bool_)
     rows[: particles.n_owned] = row_kind[: particles.n_owned] == rankine.INNER

@@ -268,12 +268,12 @@ def _unhealthy(acc, nc, nodal_centre):
 
 
 @njit(cache=True)
-def _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts):
-    """The interpolation row p_i - sum_j S_j(x_i) p_j into acc[0:nc]. Shepard weights: positive
-    and summing to one, so an interpolation row is a convex average and cannot create a
-    pressure extremum (higher-order MLS weights change sign and let clusters of such rows
-    amplify spikes)."""
-    used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel, ORDER_SHEPARD, F,
+def _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts, order=ORDER_SHEPARD):
+    """The interpolation row p_i - sum_j S_j(x_i) p_j into acc[0:nc]. Shepard weights (the
+    default ``order``): positive and summing to one, so an interpolation row is a convex
+    average and cannot create a pressure extremum (higher-order MLS weights change sign and
+    let clusters of such rows amplify spikes); ORDER_LINEAR for a blended row's target."""
+    used = mls_weights(x[i, 0], x[i, 1], cand[1:], nc - 1, x, vol, h, kernel, order, F,
                        M, a, q)
     counts[used + COUNT_ORDER_OFFSET] += 1
     acc[0] = 1.0
@@ -326,7 +326,7 @@ def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dumm
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
                   gamma, div_weight, rho0, dt, dx, equilibrate, nodal_centre, used_type,
-                  low_order, bias_corrected, blend):
+                  low_order, bias_corrected, blend, blend_interp, blend_linear=False):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
     ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
@@ -343,7 +343,9 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     i (row_type with those conversions). Inner rows with low_order[i] set use linear MLS at
     most (rows next to the free surface). bias_corrected: the inner rows' pressure part is
     scaled to the source's Laplacian (``_inner_row``). blend[i] < 1 makes particle i's inner
-    row blend[i] times itself plus (1 - blend[i]) times the free surface's p_i = 0, in the
+    row blend[i] times itself plus (1 - blend[i]) times the free surface's p_i = 0, or with
+    ``blend_interp`` times the interpolation row p_i - sum_j S_j(x_i) p_j (Shepard weights of
+    the neighbours: hydrostatic to the interpolation's error instead of pulled to 0), in the
     equilibrated row's units (pressure_system.sheet_weights: rows in thin sheets and spray).
     """
     nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
@@ -355,6 +357,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     dlink = np.zeros(nrows, np.bool_)
     counts = np.zeros(N_COUNTS, np.int64)
     cand, acc, F, M, a, q, Mp, rel, qc, Qc, pos = _workspaces(max_stencil, x.shape[0])
+    row_w = np.empty(max_stencil)        # a blended row's inner part (blend_interp)
     r = 0
     nnz = 0
     for i in range(n_owned):
@@ -400,9 +403,18 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
                 if w < 1.0:
                     # -R^2/(4 dx^2) p_i is p_i itself once scaled by -4 dx^2/R^2
                     counts[COUNT_SHEET_BLENDED] += 1
-                    for s in range(nc):
-                        acc[s] *= w
-                    acc[0] -= (1.0 - w) * Ri * Ri / (4.0 * dx * dx)
+                    c = (1.0 - w) * Ri * Ri / (4.0 * dx * dx)
+                    if blend_interp:
+                        for s in range(nc):
+                            row_w[s] = w * acc[s]
+                        _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts,
+                                    ORDER_LINEAR if blend_linear else ORDER_SHEPARD)
+                        for s in range(nc):
+                            acc[s] = row_w[s] - c * acc[s]
+                    else:
+                        for s in range(nc):
+                            acc[s] *= w
+                        acc[0] -= c
                     b *= w
                 if equilibrate:
                     scale = -4.0 * dx * dx / (Ri * Ri)

@@ -9,7 +9,8 @@ from isph_petsc.pressure_system import Numerics, global_rows, neighbours
 from reference_rows import classify_rows, rankine_radius
 
 
-def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0, blend=None):
+def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0, blend=None,
+                  blend_interp=False, row_kind=rankine.INNER, blend_linear=False):
     dx = 0.1
     k = np.arange(12)
     I, J = np.meshgrid(k, k)
@@ -20,14 +21,15 @@ def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamm
     num = Numerics(n_theta=n_theta)
     nbr = neighbours(ps, num, dx)
     R = rankine_radius(ps, nbr, num, dx)
-    rt = np.full(m, rankine.INNER, np.int8)
+    rt = np.full(m, row_kind, np.int8)
     row_of = global_rows(rt, m)
     z = np.zeros(m)
     u = np.zeros((m, 2)) if ustar is None else ustar(x)
     out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
                                 u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
                                 gamma, 1.0 - gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy(),
-                                np.zeros(m, bool), False, np.ones(m) if blend is None else blend)
+                                np.zeros(m, bool), False, np.ones(m) if blend is None else blend, blend_interp,
+                                blend_linear)
     # rows whose whole stencil lies inside the cloud
     inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
     return x, R, out, inner
@@ -152,17 +154,23 @@ def test_rankine_divergence_is_the_assembled_source():
     assert np.allclose(system.rhs[inner], expected[inner], rtol=1e-10, atol=0.0)
 
 
-def test_blended_row_is_the_weighted_sum_of_the_inner_row_and_the_surface_condition():
-    # --sheet-rows blended: a row of weight w is w (equilibrated inner row) + (1 - w) p_i = 0,
-    # right-hand side w b: w = 1 leaves the row bit for bit, w = 0 is the free surface's row
+@pytest.mark.parametrize("interp", [False, True])
+def test_blended_row_is_the_weighted_sum_of_the_inner_row_and_its_target(interp):
+    # --sheet-rows blended: a row of weight w is w (equilibrated inner row) + (1 - w) p_i = 0;
+    # blended-interp: + (1 - w) (p_i - sum_j S_j p_j), the interpolation row; right-hand side
+    # w b. w = 1 leaves the row bit for bit, w = 0 is the target's row itself
     ustar = lambda x: np.column_stack([np.sin(3 * x[:, 0]), x[:, 1] ** 2])   # noqa: E731
     x, R, (ip, cols, vals, rhs, rowp, *_), inner = rows_on_cloud(0.1, equilibrate=True,
                                                                  ustar=ustar, gamma=0.1)
+    _, _, (ipi, colsi, valsi, *_), _ = rows_on_cloud(0.1, equilibrate=True,
+                                                     row_kind=rankine.INTERP)
     blend = np.ones(len(x))
     i, k = inner[0], inner[1]
     blend[i], blend[k] = 0.0, 0.3
     _, _, (ip2, cols2, vals2, rhs2, *_), _ = rows_on_cloud(0.1, equilibrate=True, ustar=ustar,
-                                                           gamma=0.1, blend=blend)
+                                                           gamma=0.1, blend=blend,
+                                                           blend_interp=interp)
+
     def dense(ip, cols, vals, r):
         row = np.zeros(len(x))
         np.add.at(row, cols[ip[r]:ip[r + 1]], vals[ip[r]:ip[r + 1]])
@@ -174,9 +182,13 @@ def test_blended_row_is_the_weighted_sum_of_the_inner_row_and_the_surface_condit
         if w == 1.0:
             assert np.array_equal(row, row2) and rhs[r] == rhs2[r]
         else:
-            expected = w * row
-            expected[rowp[r]] += 1.0 - w
-            assert np.allclose(row2, expected, rtol=1e-12, atol=1e-12)
+            target = np.zeros(len(x))
+            if interp:
+                target = dense(ipi, colsi, valsi, r)
+                assert target[rowp[r]] == 1.0 and np.isclose(target.sum(), 0.0, atol=1e-12)
+            else:
+                target[rowp[r]] = 1.0
+            assert np.allclose(row2, w * row + (1.0 - w) * target, rtol=1e-12, atol=1e-12)
             assert np.isclose(rhs2[r], w * rhs[r], rtol=1e-12, atol=0.0)
 
 
@@ -200,3 +212,24 @@ def test_sheet_weights_leave_the_bulk_and_the_layer_below_the_surface_as_they_ar
     assert np.all(w[below | bulk] == 1.0)
     assert np.all(w[-2:] == 0.0)            # two particles alone: lambda far below 0.2
     assert np.all(sheet_weights(ps, nbr, Numerics(), dx, rt) == 1.0)
+
+
+def test_blended_row_with_the_linear_target_keeps_a_linear_pressure():
+    # blended-interp-linear: the target p_i - sum_j F_j(x_i) p_j with linear MLS weights is
+    # exact for a linear p (hydrostatics), as the inner row is, so the blended row applied to
+    # a linear p gives 0 to rounding; the p = 0 target does not (it pulls p_i to 0)
+    blend = np.ones(144)
+    x, R, (ip, cols, vals, rhs, rowp, *_), inner = rows_on_cloud(0.2, equilibrate=True)
+    blend[inner[:6]] = np.linspace(0.0, 0.9, 6)
+    p = 3.0 + 2.0 * x[:, 0] - 5.0 * x[:, 1]
+    for interp, linear in ((True, True), (False, False)):
+        _, _, (ip2, cols2, vals2, *_), _ = rows_on_cloud(0.2, equilibrate=True, blend=blend,
+                                                         blend_interp=interp, blend_linear=linear)
+        applied = np.array([vals2[ip2[r]:ip2[r + 1]] @ p[cols2[ip2[r]:ip2[r + 1]]]
+                            for r in range(len(rowp))])
+        blended = np.isin(rowp, inner[:6])
+        if linear:
+            assert np.abs(applied[blended]).max() < 1e-10 * np.abs(p).max()
+        else:
+            assert np.allclose(applied[blended], (1.0 - blend[rowp[blended]]) * p[rowp[blended]],
+                               atol=1e-10)
