@@ -65,8 +65,8 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
                 "unbiased"],
             "row bias corrected": ["--row-bias", "corrected"],
-            # the rows as interpolated, the default before 2026-12-22 (variants above that do
-            # not name a row bias meant these rows when their results were made)
+            # the rows as interpolated: the default, except at 6174f23-bdcd8bc (variants that
+            # do not name a row bias meant these rows, except in results made there)
             "row bias raw": ["--row-bias", "raw"],
             "surface linear + row bias raw": ["--surface-mls", "linear", "--row-bias", "raw"],
             "surface linear + row bias corrected": ["--surface-mls", "linear", "--row-bias",
@@ -74,11 +74,12 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "surface linear + continuity + unbiased carry + row bias corrected": [
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
                 "unbiased", "--row-bias", "corrected"],
-            # the row bias is corrected by default from 2026-12-22 (so the next two have it)
-            "sheet rows blended": ["--sheet-rows", "blended"],
+            # with the corrected rows: the default at 6174f23-bdcd8bc, where their results
+            # were made
+            "sheet rows blended": ["--sheet-rows", "blended", "--row-bias", "corrected"],
             "surface linear + continuity + unbiased carry + sheet rows blended": [
                 "--surface-mls", "linear", "--density-estimator", "continuity", "--shift-carry",
-                "unbiased", "--sheet-rows", "blended"],
+                "unbiased", "--sheet-rows", "blended", "--row-bias", "corrected"],
             "free slip off": ["--free-slip", "false"],
             "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")

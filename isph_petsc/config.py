@@ -30,7 +30,7 @@ NUMERICS_DEFAULTS = {
     "centre": "mls",             # centre term of the inner rows: mls (interpolated) | nodal (p_i)
     "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
     "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
-    "row_bias": "corrected",     # inner rows' pressure part: scaled to the source | as interpolated
+    "row_bias": "raw",           # inner rows' pressure part: as interpolated | scaled to the source
     "sheet_rows": "inner",       # inner rows in sheets and spray: as they are | blended to p = 0
 }
 
@@ -150,11 +150,12 @@ COMMON_PARAMS = (
     Param("surface_mls", str, "linear" if NUMERICS_DEFAULTS["surface_linear"] else "same",
           "MLS order of the inner rows within 2h of the free surface: linear, or the same as "
           "--mls", choices=("linear", "same")),
-    Param("row_bias", str, NUMERICS_DEFAULTS["row_bias"], "the inner rows' pressure part: "
-          "corrected (scaled by R^2 / (R^2 + the interpolation's second moment), consistent for "
-          "the Laplacian with any MLS order) or raw (as interpolated: with the nodal centre and "
-          "linear MLS, as in the rows near the surface, 4.3 times the Laplacian its source asks "
-          "for; docs/design_findings.md, seventh pass)", choices=("corrected", "raw")),
+    Param("row_bias", str, NUMERICS_DEFAULTS["row_bias"], "the inner rows' pressure part: raw "
+          "(as interpolated: with the nodal centre and linear MLS, as in the rows near the "
+          "surface, 4.3 times the Laplacian its source asks for) or corrected (scaled by R^2 / "
+          "(R^2 + the interpolation's second moment), consistent for the Laplacian with any "
+          "MLS order; with the kernel-sum density it carries a growing mode near the surface: "
+          "docs/design_findings.md, seventh and eighth passes)", choices=("raw", "corrected")),
     Param("sheet_rows", str, NUMERICS_DEFAULTS["sheet_rows"], "the inner rows of particles in "
           "thin sheets and spray: inner (as every inner row), or the row times w plus (1 - w) "
           "times a target: blended (the free surface's p = 0), blended-interp (the Shepard "
