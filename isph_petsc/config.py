@@ -31,7 +31,7 @@ NUMERICS_DEFAULTS = {
     "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
     "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
     "row_bias": "raw",           # inner rows' pressure part: as interpolated | scaled to the source
-    "sheet_rows": "inner",       # inner rows in sheets and spray: as they are | blended to p = 0
+    "sheet_rows": "inner",       # inner rows in sheets and spray: as they are | blended (3 targets)
 }
 
 

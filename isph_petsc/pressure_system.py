@@ -180,8 +180,7 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
             numerics.n_theta, gamma, 1.0 - gamma if div_weight is None else div_weight, rho0,
             dt, dx, numerics.equilibrate,
             numerics.centre == "nodal", used_type, low, numerics.row_bias == "corrected", blend,
-            numerics.sheet_rows.startswith("blended-interp"),
-            numerics.sheet_rows == "blended-interp-linear")
+            SHEET_TARGET_ORDERS[numerics.sheet_rows])
         if distributed:
             singular, root = singular_blocks_distributed(decomp, particles, indptr, cols,
                                                          row_particle, row_of, dlink)
@@ -209,6 +208,10 @@ def assemble_pressure_system(particles, nbr, numerics, dx, rho0, ustar, wall_vel
 # layer below it, 1 in a full support, 0.83-0.88 one layer below at 30 % jitter)
 SHEET_LAMBDA_SURFACE = 0.2
 SHEET_LAMBDA_FULL = 0.75
+# --sheet-rows: the blended rows' target, as rankine.assemble_rows' blend_order (ORDER_NONE: p = 0;
+# "inner" blends nothing, so its entry is never used)
+SHEET_TARGET_ORDERS = {"inner": ORDER_NONE, "blended": ORDER_NONE,
+                       "blended-interp": ORDER_SHEPARD, "blended-interp-linear": ORDER_LINEAR}
 
 
 def sheet_weights(particles, nbr, numerics, dx, row_kind):

@@ -24,8 +24,9 @@ CORRECTION_COUNTERS = {
                        "replaced by a Shepard interpolation of the neighbours",
     "row_bias_unscaled": "inner rows whose bias correction (--row-bias corrected) had a factor "
                          "outside [1/8, 8], a degenerate support, and were left unscaled",
-    "sheet_rows_blended": "inner rows in sheets and spray blended towards p = 0 (--sheet-rows "
-                          "blended: Marrone's lambda below 0.75)",
+    "sheet_rows_blended": "inner rows in sheets and spray blended towards p = 0 or their "
+                          "neighbours' interpolation (--sheet-rows other than inner: Marrone's "
+                          "lambda below 0.75)",
     "neumann_to_interp": "wall Neumann rows with a singular moment matrix, replaced by "
                          "interpolation rows",
     "mls_linear": "MLS evaluations (circle points and centres) done at linear order instead of "

@@ -49,7 +49,7 @@ ROW_TYPE_NAMES = {NONE: "dummy", INNER: "inner", NEUMANN: "neumann", DIRICHLET: 
 # The entries of the ``counts`` array that assemble_rows returns: counts[order +
 # COUNT_ORDER_OFFSET] the MLS evaluations that used each order (ORDER_NONE at index 0), then the
 # rows converted to interpolation rows, and the inner rows whose bias factor (``_inner_row``) fell
-# outside [1/8, 8] and were left unscaled, and the inner rows blended towards p = 0 (blend < 1).
+# outside [1/8, 8] and were left unscaled, and the inner rows blended towards a target (blend < 1).
 COUNT_ORDER_OFFSET = -ORDER_NONE
 COUNT_SHEET_BLENDED = 16
 COUNT_BIAS_UNSCALED = 17
@@ -326,7 +326,7 @@ def _merge_columns(i, r, cand, nc, acc, b, scale, row_type, row_of, parent, dumm
 def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_dirichlet, R,
                   normal, wall_rhs, ustar, rho_star, nbr_ptr, nbr_idx, h, kernel, order, ntheta,
                   gamma, div_weight, rho0, dt, dx, equilibrate, nodal_centre, used_type,
-                  low_order, bias_corrected, blend, blend_interp, blend_linear=False):
+                  low_order, bias_corrected, blend, blend_order):
     """CSR rows (local rows, global columns) of the pressure system for the owned particles
     0..n_owned-1 with row_type != NONE, in particle order. Units: x, R, h, dx [m], vol [m^2],
     ustar [m/s], rho_star, rho0 [kg/m^3], dt [s], dummy_value, p_dirichlet [Pa], wall_rhs
@@ -343,10 +343,11 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     i (row_type with those conversions). Inner rows with low_order[i] set use linear MLS at
     most (rows next to the free surface). bias_corrected: the inner rows' pressure part is
     scaled to the source's Laplacian (``_inner_row``). blend[i] < 1 makes particle i's inner
-    row blend[i] times itself plus (1 - blend[i]) times the free surface's p_i = 0, or with
-    ``blend_interp`` times the interpolation row p_i - sum_j S_j(x_i) p_j (Shepard weights of
-    the neighbours: hydrostatic to the interpolation's error instead of pulled to 0), in the
-    equilibrated row's units (pressure_system.sheet_weights: rows in thin sheets and spray).
+    row blend[i] times itself plus (1 - blend[i]) times a target row, in the equilibrated
+    row's units (pressure_system.sheet_weights: rows in thin sheets and spray): the free
+    surface's p_i = 0 with blend_order ORDER_NONE, else the interpolation row
+    p_i - sum_j F_j(x_i) p_j of the neighbours at that MLS order (ORDER_SHEPARD,
+    ORDER_LINEAR: hydrostatic to the interpolation's error instead of pulled to 0).
     """
     nrows, capacity, max_stencil = _row_sizes(n_owned, row_type, nbr_ptr)
     indptr = np.zeros(nrows + 1, np.int64)
@@ -357,7 +358,7 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
     dlink = np.zeros(nrows, np.bool_)
     counts = np.zeros(N_COUNTS, np.int64)
     cand, acc, F, M, a, q, Mp, rel, qc, Qc, pos = _workspaces(max_stencil, x.shape[0])
-    row_w = np.empty(max_stencil)        # a blended row's inner part (blend_interp)
+    row_w = np.empty(max_stencil)        # a blended row's inner part
     r = 0
     nnz = 0
     for i in range(n_owned):
@@ -404,17 +405,16 @@ def assemble_rows(n_owned, x, vol, row_type, row_of, parent, dummy_value, p_diri
                     # -R^2/(4 dx^2) p_i is p_i itself once scaled by -4 dx^2/R^2
                     counts[COUNT_SHEET_BLENDED] += 1
                     c = (1.0 - w) * Ri * Ri / (4.0 * dx * dx)
-                    if blend_interp:
-                        for s in range(nc):
-                            row_w[s] = w * acc[s]
-                        _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts,
-                                    ORDER_LINEAR if blend_linear else ORDER_SHEPARD)
-                        for s in range(nc):
-                            acc[s] = row_w[s] - c * acc[s]
+                    for s in range(nc):
+                        row_w[s] = w * acc[s]
+                    if blend_order == ORDER_NONE:
+                        _clear(acc, nc)
+                        acc[0] = 1.0           # the target p_i = 0
                     else:
-                        for s in range(nc):
-                            acc[s] *= w
-                        acc[0] -= c
+                        _interp_row(i, cand, nc, x, vol, h, kernel, F, M, a, q, acc, counts,
+                                    blend_order)
+                    for s in range(nc):
+                        acc[s] = row_w[s] - c * acc[s]
                     b *= w
                 if equilibrate:
                     scale = -4.0 * dx * dx / (Ri * Ri)

@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 
 from isph_petsc.kernels import rankine
+from isph_petsc.kernels.mls import ORDER_LINEAR, ORDER_NONE, ORDER_SHEPARD
 from isph_petsc.particles import FLUID, ParticleSet
 from isph_petsc.pressure_system import Numerics, global_rows, neighbours
 from reference_rows import classify_rows, rankine_radius
 
 
 def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamma=0.0, blend=None,
-                  blend_interp=False, row_kind=rankine.INNER, blend_linear=False):
+                  blend_order=ORDER_NONE, row_kind=rankine.INNER):
     dx = 0.1
     k = np.arange(12)
     I, J = np.meshgrid(k, k)
@@ -28,8 +29,8 @@ def rows_on_cloud(jitter, n_theta=8, equilibrate=False, seed=2, ustar=None, gamm
     out = rankine.assemble_rows(m, x, ps.vol, rt, row_of, ps.parent, z, z, R, np.zeros((m, 2)), z,
                                 u, np.full(m, 1000.0), nbr[0], nbr[1], num.h(dx), 0, 2, n_theta,
                                 gamma, 1.0 - gamma, 1000.0, 1.0, dx, equilibrate, False, rt.copy(),
-                                np.zeros(m, bool), False, np.ones(m) if blend is None else blend, blend_interp,
-                                blend_linear)
+                                np.zeros(m, bool), False, np.ones(m) if blend is None else blend,
+                                blend_order)
     # rows whose whole stencil lies inside the cloud
     inner = np.flatnonzero(np.all((x > 3.5 * dx) & (x < 7.5 * dx), axis=1))
     return x, R, out, inner
@@ -169,7 +170,8 @@ def test_blended_row_is_the_weighted_sum_of_the_inner_row_and_its_target(interp)
     blend[i], blend[k] = 0.0, 0.3
     _, _, (ip2, cols2, vals2, rhs2, *_), _ = rows_on_cloud(0.1, equilibrate=True, ustar=ustar,
                                                            gamma=0.1, blend=blend,
-                                                           blend_interp=interp)
+                                                           blend_order=ORDER_SHEPARD if interp
+                                                           else ORDER_NONE)
 
     def dense(ip, cols, vals, r):
         row = np.zeros(len(x))
@@ -222,9 +224,9 @@ def test_blended_row_with_the_linear_target_keeps_a_linear_pressure():
     x, R, (ip, cols, vals, rhs, rowp, *_), inner = rows_on_cloud(0.2, equilibrate=True)
     blend[inner[:6]] = np.linspace(0.0, 0.9, 6)
     p = 3.0 + 2.0 * x[:, 0] - 5.0 * x[:, 1]
-    for interp, linear in ((True, True), (False, False)):
-        _, _, (ip2, cols2, vals2, *_), _ = rows_on_cloud(0.2, equilibrate=True, blend=blend,
-                                                         blend_interp=interp, blend_linear=linear)
+    for linear in (True, False):
+        _, _, (ip2, cols2, vals2, *_), _ = rows_on_cloud(
+            0.2, equilibrate=True, blend=blend, blend_order=ORDER_LINEAR if linear else ORDER_NONE)
         applied = np.array([vals2[ip2[r]:ip2[r + 1]] @ p[cols2[ip2[r]:ip2[r + 1]]]
                             for r in range(len(rowp))])
         blended = np.isin(rowp, inner[:6])
