@@ -81,8 +81,9 @@ DT_STAR = 0.008
 # (docs/design_findings.md): with the MLS centre a 42 kPa single-row spike at 0.85 s (seed,
 # ny 20); with quadratic MLS in the rows next to the free surface a checkerboard pressure mode
 # under the crowded surface near the walls (Faltinsen, ny 26: first spike 0.81 s, blow-up
-# 1.9 s); nodal centre + linear surface rows run the record
-DEFAULTS = {"centre": "nodal", "n_theta": n_theta_for_centre, "surface_mls": "linear",
+# 1.9 s); nodal centre + linear surface rows (the common default since the tenth pass) run
+# the record
+DEFAULTS = {"centre": "nodal", "n_theta": n_theta_for_centre,
             "gamma": 0.05, "shifting": 2.0, "nu": 1e-6}
 PROBE_HEIGHT = 0.1667        # seed: p1 at h1 / l on the left wall
 P1_FALTINSEN = 0.1           # faltinsen: p1 on the left wall, m above the bed

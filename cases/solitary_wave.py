@@ -52,14 +52,11 @@ PRESETS = {
                "ny": 12, "t_star_end": 58.0, "dt_star": 0.016, "dt_ny": 20, "gauges": None},
 }
 # the common parameters whose default this case chooses (config.case_parameters): the nodal
-# centre and 4 circle points (as the dam break and sloshing); linear MLS next to the free
-# surface only for grilli, measured per preset: on the 1:34.7 beach the shoreline wedge,
-# thinner than 2 dx over 70 dx, threw particles at 10-25 m/s with quadratic rows and put
-# spurious peaks on the slope gauges; on the seed's 15-degree beach the quadratic rows kept
-# more of the wave (ny 18: peak 0.911 a at x = 4 m against 0.886 linear) and lost fewer
-# particles in the run-down (15 against 130)
+# centre and 4 circle points (as the dam break and sloshing). The rows near the free surface
+# take the common default (linear MLS, corrected rows) in both presets: the seed preset's
+# earlier quadratic choice was measured with the raw linear rows, whose Laplacian is 4.3 times
+# too weak (docs/design_findings.md, seventh pass, and the tenth pass for the change)
 DEFAULTS = {"centre": "nodal", "n_theta": n_theta_for_centre,
-            "surface_mls": lambda params: "linear" if params["preset"] == "grilli" else "same",
             "gamma": 0.05, "shifting": 2.0, "nu": 1e-6}
 FLUID_WALL_GAP = 0.7     # fluid lattice points closer than this many dx to a wall are left out
 

@@ -28,9 +28,9 @@ NUMERICS_DEFAULTS = {
     "mls": "quadratic",          # MLS order of the interpolation F_j
     "equilibrate": True,         # row equilibration before the KSP
     "centre": "mls",             # centre term of the inner rows: mls (interpolated) | nodal (p_i)
-    "surface_linear": False,     # inner rows within 2h of the free surface: linear MLS at most
+    "surface_linear": True,      # inner rows within 2h of the free surface: linear MLS at most
     "waterline_dirichlet": False,  # wall particles at or above the water line get p = 0
-    "row_bias": "raw",           # inner rows' pressure part: as interpolated | scaled to the source
+    "row_bias": "corrected",     # inner rows' pressure part: as interpolated | scaled to the source
     "sheet_rows": "inner",       # inner rows in sheets and spray: as they are | blended (3 targets)
 }
 
@@ -40,12 +40,12 @@ NUMERICS_DEFAULTS = {
 RUN_DEFAULTS = {
     "gamma": 0.01,               # weight of the density term in the mixed source (seed Eq. 12)
     "density_term": "velocity",  # the density term in the velocity (seed) or as a displacement
-    "density_estimator": "summation",  # rho* of the density term: kernel sum | continuity
+    "density_estimator": "continuity",  # rho* of the density term: kernel sum | continuity
     "courant": 0.5,              # adaptive dt <= courant dx / |u|max
     "nu": 0.0,                   # kinematic viscosity [m^2/s]
     "shifting": 0.0,             # Lind et al. shifting coefficient A (0 = off)
-    "shift_carry": "taylor",     # the shift's velocity update: taylor | unbiased (no KE pump)
-    "shift_normal": "support",   # the shift's surface correction (kernels.shifting.NORMAL_MODES)
+    "shift_carry": "unbiased",   # the shift's velocity update: taylor | unbiased (no KE pump)
+    "shift_normal": "held",      # the shift's surface correction (kernels.shifting.NORMAL_MODES)
     "gradient": "corrected",     # pressure gradient of the correction step
     "free_slip": True,           # walls lend the fluid's tangential u* to the source
     "clamp_negative_pressure": False,

@@ -110,7 +110,9 @@ class Continuity(Stage):
     needs = ("u", "near")
     makes = ("u_bar",)
     writes = ("rho",)
-    likely_cause = "a non-finite velocity after the correction"
+    likely_cause = ("a velocity whose divergence overflows the carried density, exp(-dt div u): a "
+                    "fluid particle thrown by the correction or the shift, or a non-finite "
+                    "velocity after the correction")
 
     @classmethod
     def applies(cls, scene, stepper):
@@ -145,7 +147,8 @@ class Continuity(Stage):
         else:
             corrected_divergence(arrays["x_star"], particles.vol, u_bar, rows, state.nbr[0],
                                  state.nbr[1], stepper.h, stepper.kernel, div)
-        particles.rho[rows] *= np.exp(-step.dt * div[rows])
+        with np.errstate(over="ignore"):   # an overflow is this stage's failure (non-finite rho)
+            particles.rho[rows] *= np.exp(-step.dt * div[rows])
         # the free surface's rows are p = 0, so nothing holds its divergence: its density is
         # the water's own, rho0 (carried along instead, it ran to 22 rho0 in splash particles
         # of dam break b at 20x40 by t* 1.8 and took that into the interior). The band within

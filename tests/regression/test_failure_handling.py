@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import h5py
+import pytest
 import numpy as np
 
 from conftest import ROOT
@@ -99,17 +100,23 @@ def test_retry_is_refused_on_several_ranks_and_checked(tmp_path):
     assert p.returncode == 2 and "--retry-half-dt 'x'" in p.stderr
 
 
-def test_a_particle_thrown_out_is_caught_in_the_step_that_threw_it(tmp_path):
+@pytest.mark.parametrize("estimator", ["summation", "continuity"])
+def test_a_particle_thrown_out_is_caught_in_the_step_that_threw_it(tmp_path, estimator):
     # a finite but absurd pressure gradient (-1e12 Pa/m along x: away from the left wall, so
     # the wall guard leaves it) throws one particle ~3e3 m in step 25, in still water, which has
     # no domain box to remove it. Unchecked, the next neighbour search tried to allocate a cell
     # grid reaching out to it (MemoryError, found with 30 % jitter); now step 25 itself stops
-    # with the run's one message
-    sw = ["run", "still_water", "--ny", "10", "--dt", "0.0025", "--t-end", "0.1", "--quiet"]
+    # with the run's one message. With the carried density (the default) the throw's
+    # divergence overflows that density in the same step, before the domain check, and the
+    # message says so
+    sw = ["run", "still_water", "--ny", "10", "--dt", "0.0025", "--t-end", "0.1", "--quiet",
+          "--density-estimator", estimator]
     p, out = run_poisoned(tmp_path, 25, 1, value="-1e12", base=sw)
     assert p.returncode == 3, p.stderr
     err = p.stderr
-    assert "step 25," in err and "thrown out of the domain by the end of the step" in err, err
+    what = ("thrown out of the domain by the end of the step" if estimator == "summation"
+            else "after the 'continuity' stage")
+    assert "step 25," in err and what in err and "thrown" in err, err
     assert "Traceback" not in err and err.count("error:") == 1
     assert not out.exists()
     with h5py.File(str(out) + ".partial") as f:

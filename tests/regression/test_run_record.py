@@ -9,15 +9,25 @@ from conftest import check_provenance, run_cli
 from isph_petsc.run_summary import CORRECTION_COUNTERS
 
 
-def dam_break(tmp_path):
+def dam_break(tmp_path, *extra):
     # dam break b at 10x20 with 4 times the seed's dt (inside the stable range measured in
     # bench/results/stress.md, dt* <= 0.064) to t sqrt(g/h) = 8: through the impact, where the
     # wall guard, the shift's cap and velocity limit and the interpolation rows all act
     out = tmp_path / "d.h5"
     p = run_cli(["run", "dam_break", "--dx", "0.06", "--dt-star", "0.032", "--output", str(out),
-                 "--quiet"])
+                 "--quiet", *extra])
     assert p.returncode == 0, p.stderr
     return json.loads((tmp_path / "d.summary.json").read_text()), out
+
+
+def test_inner_rows_falling_back_to_interpolation_are_counted(tmp_path):
+    # quadratic rows up to the surface (--surface-mls same): some fits in the splash fail and
+    # their rows become interpolation rows, counted in the summary and per step
+    s, out = dam_break(tmp_path, "--surface-mls", "same")
+    total = s["corrections"]["total"]["inner_to_interp"]
+    assert total > 0
+    with h5py.File(out) as f:
+        assert int(f["steps/inner_to_interp"][...].sum()) == total
 
 
 def test_counters_cover_the_run_and_sum_over_the_steps(tmp_path):
@@ -38,7 +48,10 @@ def test_counters_cover_the_run_and_sum_over_the_steps(tmp_path):
         assert steps["lost_particles_so_far"][-1] == steps["lost_particles"][...].sum()
         assert int(f["solver/direct_fallback"][...].sum()) == s["solver"]["direct_fallbacks"]
     # a violent flow through the impact makes the scheme act: the counters are live, not zeros
-    for k in ("wall_guard_moves", "shift_capped", "shift_velocity_limited", "inner_to_interp"):
+    # (inner_to_interp counts quadratic fits that fall back to interpolation; with the linear
+    # rows near the surface, the default, none does in this run)
+    for k in ("wall_guard_moves", "shift_capped", "shift_velocity_limited", "row_bias_unscaled",
+              "uncorrected_gradients", "mls_shepard"):
         assert cor["total"][k] > 0, k
     assert s["time_stepping"]["lost_particles"] == cor["total"]["lost_particles"]
     assert s["time_stepping"]["wall_guard_moves"] == cor["total"]["wall_guard_moves"]

@@ -55,8 +55,10 @@ def test_all_seed_solver_combinations_converge(tmp_path, ksp, pc):
     assert s["metrics"]["p_error_max_rel"] < 2.4e-4
 
 
-def test_output_layout(tmp_path):
-    s, out = run_still_water(tmp_path, "--ny", "20")
+@pytest.mark.parametrize("estimator", ["continuity", "summation"])
+def test_output_layout(tmp_path, estimator):
+    s, out = run_still_water(tmp_path, "--ny", "20", "--density-estimator", estimator,
+                             name=estimator)
     with h5py.File(out, "r") as f:
         assert f["meta"].attrs["status"] == "complete"
         assert json.loads(f["meta"].attrs["parameters"])["ny"] == 20
@@ -69,19 +71,26 @@ def test_output_layout(tmp_path):
         kind, fs, y = P["kind"][...], P["free_surface"][...], P["position"][:, 1]
         assert np.all(fs[kind == 0] == (np.isclose(y[kind == 0], 0.5)))
         assert f["solver/iterations"].shape == (1,) and f["solver/reason"][0] > 0
-        # density: the kernel sum at the snapshot's own positions (with the default estimator
-        # nothing else writes it), here recomputed pair by pair for a sample of particles
         rho, x, dx = P["density"][...], P["position"][...], 0.5 / 20
-        sample = np.arange(0, n, max(1, n // 60))
-        r = np.linalg.norm(x[sample, None, :] - x[None, :, :], axis=2)
-        w = np.vectorize(lambda d: kernel_value(0, d, 1.3 * dx))(r)
-        np.testing.assert_allclose(rho[sample], 1000.0 * dx * dx * w.sum(axis=1), rtol=1e-12)
-        # on the lattice, in a complete support: rho0 to the cubic spline's lattice sum at
-        # h = 1.3 dx, 1 within 1e-4 (tests/unit/test_gradients.py)
-        deep = (kind == 0) & (y < 0.5 - 3 * dx) & (y > 3 * dx) & (x[:, 0] > 3 * dx) \
-            & (x[:, 0] < 1.0 - 3 * dx)
-        assert deep.sum() > 50
-        np.testing.assert_allclose(rho[deep], 1000.0, rtol=1e-4)
+        if estimator == "continuity":
+            # the default: the density each particle carries. Walls and dummies carry rho0; the
+            # fluid's changes by exp(-dt div u) with u the solver-tolerance residual of still
+            # water (max speed ~1e-7 m/s here), so rho0 to far better than 1e-6
+            assert np.all(rho[kind != 0] == 1000.0)
+            np.testing.assert_allclose(rho[kind == 0], 1000.0, rtol=1e-6)
+        else:
+            # summation: the kernel sum at the snapshot's own positions (nothing else writes it),
+            # here recomputed pair by pair for a sample of particles
+            sample = np.arange(0, n, max(1, n // 60))
+            r = np.linalg.norm(x[sample, None, :] - x[None, :, :], axis=2)
+            w = np.vectorize(lambda d: kernel_value(0, d, 1.3 * dx))(r)
+            np.testing.assert_allclose(rho[sample], 1000.0 * dx * dx * w.sum(axis=1), rtol=1e-12)
+            # on the lattice, in a complete support: rho0 to the cubic spline's lattice sum at
+            # h = 1.3 dx, 1 within 1e-4 (tests/unit/test_gradients.py)
+            deep = (kind == 0) & (y < 0.5 - 3 * dx) & (y > 3 * dx) & (x[:, 0] > 3 * dx) \
+                & (x[:, 0] < 1.0 - 3 * dx)
+            assert deep.sum() > 50
+            np.testing.assert_allclose(rho[deep], 1000.0, rtol=1e-4)
         assert f["probes/time"].shape == (1,) and f["probes/p_probe"].shape == (1,)
     xdmf = out.with_suffix(".xdmf").read_text()
     assert f"{out.name}:/snapshots/000000/position" in xdmf and "Polyvertex" in xdmf
