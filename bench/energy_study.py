@@ -95,7 +95,19 @@ VARIANTS = {"defaults": [], "gamma 0": ["--gamma", "0"], "gamma 0.01": ["--gamma
             "row bias corrected + shift normal faded": ["--row-bias", "corrected",
                                                         "--shift-normal", "faded"],
             "free slip off": ["--free-slip", "false"],
-            "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"]}
+            "surface linear + free slip off": ["--surface-mls", "linear", "--free-slip", "false"],
+            # Since f5b4f9f the defaults are the linear corrected rows near the surface, the
+            # carried density, the unbiased update and the held normal, so the variants above
+            # that name those options repeat the defaults there; a results file made before
+            # f5b4f9f is relative to the old defaults (each names its commit). The new
+            # defaults with one of their parts taken back, and the old defaults whole:
+            "surface same": ["--surface-mls", "same"],
+            "summation": ["--density-estimator", "summation"],
+            "taylor carry": ["--shift-carry", "taylor"],
+            "shift normal support": ["--shift-normal", "support"],
+            "old defaults": ["--surface-mls", "same", "--row-bias", "raw", "--density-estimator",
+                             "summation", "--shift-carry", "taylor", "--shift-normal",
+                             "support"]}
 TERMS = ("de_pressure", "de_density", "de_shift", "de_wall_guard", "de_viscosity")
 
 
