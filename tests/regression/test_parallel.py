@@ -94,7 +94,8 @@ def compare(tmp_path, args, H, dx):
     assert worst["position"] < 1e-9 * dx
     assert worst["velocity"] < 1e-9 * scale_u
     assert worst["pressure"] < 1e-8 * scale_p
-    # the snapshots' density (kernel sum at their positions: the ghosts must be fresh)
+    # the snapshots' density (the carried density, or with --density-estimator summation the
+    # kernel sum at their positions, where the ghosts must be fresh)
     assert worst["density"] < 1e-9 * 1000.0
     assert worst["probes"] < 1e-8
     assert worst["energy"] < 1e-8
@@ -110,32 +111,41 @@ def test_still_water_one_and_two_ranks(tmp_path):
 
 @pytest.mark.slow
 def test_dam_break_one_and_two_ranks(tmp_path):
-    """Dam break (b): 1,800 fluid particles, the first 0.05 s (25 steps; the slab boundary cuts
-    the collapsing column). Later the default shift's surface correction amplifies round-off
-    (its normal is zero up to rounding two layers below the surface): at the column's toe,
-    differences grow by five orders between 0.065 s and 0.1 s, and two serial runs that only
-    number the particles in reverse order differ as much there (3.7e-7 m at 0.1 s, against
-    2.2e-7 m between 1 and 2 ranks). With --shift-normal surface the same comparison holds to
-    0.2 s (test_shift_normal_one_and_two_ranks)."""
-    compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.05"], 0.6, 0.02)
+    """Dam break (b): 1,800 fluid particles, the first 0.2 s (100 steps; the slab boundary cuts
+    the collapsing column). With the old default shift normal (--shift-normal support, to
+    b8f258e) only the first 0.05 s held: its normal is zero up to rounding two layers below the
+    surface, and at the column's toe differences grew by five orders between 0.065 s and 0.1 s
+    (1.2e-4 m at 0.2 s). The held normal, the default since f5b4f9f, gives 7.3e-13 m at 0.2 s
+    with the other options of that time (design findings, ninth pass)."""
+    compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.2"], 0.6, 0.02)
+
+
+@pytest.mark.slow
+def test_kernel_sum_density_one_and_two_ranks(tmp_path):
+    """--density-estimator summation: the density term and the snapshots read the kernel sum,
+    whose ghosts must be fresh at the end of a step (the first 0.05 s of the dam break)."""
+    compare(tmp_path, ["dam_break", "--dx", "0.02", "--t-end", "0.05", "--density-estimator",
+                       "summation"], 0.6, 0.02)
 
 
 @pytest.mark.slow
 def test_sloshing_one_and_two_ranks(tmp_path):
     """The seed's sloshing tank, moving walls (inertial frame): the tank and its dummies migrate
-    between ranks as it sways."""
+    between ranks as it sways. With the corrected rows (the default since f5b4f9f) this held
+    only with a normal that does not take its direction from rounding (ninth pass)."""
     compare(tmp_path, ["sloshing", "--ny", "10", "--t-end", "0.3"], 0.12, 0.012)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("normal", ["surface", "faded", "held"])
+@pytest.mark.parametrize("normal", ["surface", "faded"])
 @pytest.mark.parametrize("args, H, dx", [
     (["dam_break", "--dx", "0.02", "--t-end", "0.2"], 0.6, 0.02),
     (["sloshing", "--ny", "10", "--t-end", "0.3", "--row-bias", "corrected"], 0.12, 0.012)])
 def test_shift_normal_one_and_two_ranks(tmp_path, args, H, dx, normal):
-    """--shift-normal surface|faded|held: the shift's surface correction no longer takes its
-    direction from rounding, so runs that the default's shift drives apart stay at rounding
-    level, the ghosts' normals (surface) included. With the default (support) normal,
+    """--shift-normal surface|faded (held, the default, in the two tests above): the shift's
+    surface correction no longer takes its direction from rounding, so runs that the support
+    normal's shift drives apart stay at rounding level, the ghosts' normals (surface)
+    included. With the support normal (the default to b8f258e),
     measured at 658e6c2 (-ksp_rtol 1e-12): the dam break differs by 1.5e-6 m at 0.1 s and
     1.2e-4 m at 0.2 s, the sloshing tank with the corrected rows by 1.8e-5 m at 0.3 s. With
     surface / faded / held: 4.3e-12 / 1.6e-12 / 7.3e-13 m and 6.3e-14 / 4.3e-14 / 4.6e-14 m
