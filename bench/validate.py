@@ -60,6 +60,7 @@ from harness import (RESULTS, ROOT, bench_provenance, md_table, plot, run_isph, 
 
 sys.path.insert(0, ROOT)
 from isph_petsc import refdata  # noqa: E402
+from isph_petsc.validation.dam_break import IMPACT_SMOOTH  # noqa: E402
 
 DOCS = os.path.join(ROOT, "docs")
 REPORT = os.path.join(DOCS, "validation.md")
@@ -335,6 +336,11 @@ def checks(rec):
         dt_imp = m.get("impact_time_diff", math.nan)
         out.append(check("impact arrival, t sqrt(g/h) model - record",
                          f"within +-{IMPACT_TOL:g}", dt_imp, abs(dt_imp) <= IMPACT_TOL))
+        if "impact_time_diff_smoothed" in m:     # records made before it lack it
+            out.append(check("the same on the model's running mean over "
+                             f"{IMPACT_SMOOTH:g} (sensitivity: a one-step spike "
+                             "does not cross)", "(reported)", m["impact_time_diff_smoothed"],
+                             None))
         pl = m.get("plateau_diff_rel", math.nan)
         out.append(check("plateau mean p/(rho g h), t sqrt(g/h) 3.5-5.5, relative to the record",
                          f"within +-{PLATEAU_TOL:g}", pl, abs(pl) <= PLATEAU_TOL))

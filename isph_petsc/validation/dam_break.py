@@ -12,6 +12,10 @@ IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the reco
 FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
 PLATEAU = (3.5, 5.5)         # the window of t sqrt(g/h) over which the wall pressure is averaged
 PRESSURE_SMOOTH = 0.1        # running mean of the wall pressure in the figure, in t sqrt(g/h)
+# running mean of the model's p1 for the arrival's sensitivity figure, in t sqrt(g/h): shorter
+# than the record's rise (0.26 -> 0.55 rho g h in 0.09), so a real rise crosses at most 0.02
+# later, and 5 steps at the seed's dt sqrt(g/h) = 0.008, so that a one-step spike does not
+IMPACT_SMOOTH = 0.04
 
 
 def impact_time(t, p, level=IMPACT_LEVEL):
@@ -19,6 +23,15 @@ def impact_time(t, p, level=IMPACT_LEVEL):
     it never does."""
     k = np.flatnonzero(p >= level)
     return float(t[k[0]]) if k.size else math.nan
+
+
+def running_mean(t, p, width):
+    """The centred running mean of p over ``width`` in the unit of t (t evenly spaced, as the
+    probes are at a fixed step; at an adaptive step the median spacing sets the count)."""
+    if len(t) < 2:
+        return np.asarray(p, float)
+    n = max(1, int(round(width / max(float(np.median(np.diff(t))), 1e-300))))
+    return np.convolve(p, np.ones(n) / n, mode="same")
 
 
 def front_comparison(T, Z, shift=FRONT_SHIFT, t_max=3.0):
@@ -71,6 +84,8 @@ def metrics(particles, history, *, preset, l, h, rho0, g):
     t_star = t / math.sqrt(h / g)
     p = history["p1"] / (rho0 * g * h)
     out["p1_impact_t_star"] = impact_time(t_star, p)
+    out["p1_impact_t_star_smoothed"] = impact_time(t_star, running_mean(t_star, p,
+                                                                        IMPACT_SMOOTH))
     window = (t_star >= PLATEAU[0]) & (t_star <= PLATEAU[1])
     if window.any():
         out["p1_plateau_mean"] = float(p[window].mean())
@@ -80,6 +95,8 @@ def metrics(particles, history, *, preset, l, h, rho0, g):
         t_record, p_record = record[1][:, 0], record[1][:, 1]
         out["record_impact_t_star"] = impact_time(t_record, p_record)
         out["impact_time_diff"] = out["p1_impact_t_star"] - out["record_impact_t_star"]
+        out["impact_time_diff_smoothed"] = (out["p1_impact_t_star_smoothed"]
+                                            - out["record_impact_t_star"])
         record_window = (t_record >= PLATEAU[0]) & (t_record <= PLATEAU[1])
         out["record_plateau_mean"] = float(p_record[record_window].mean())
         if "p1_plateau_mean" in out:
@@ -105,8 +122,7 @@ def wall_pressure_figure(run):
         ax.plot(t_star, p_probe, lw=0.6, alpha=0.6, label=f"ISPH_R {k}")
         if t_star.size > 10:
             # the same running mean over 0.1 in t sqrt(g/h) one would apply to the record
-            n_mean = max(1, int(round(PRESSURE_SMOOTH / max(np.median(np.diff(t_star)), 1e-12))))
-            ax.plot(t_star, np.convolve(p_probe, np.ones(n_mean) / n_mean, mode="same"),
+            ax.plot(t_star, running_mean(t_star, p_probe, PRESSURE_SMOOTH),
                     lw=1.4, label=f"{k}, running mean over 0.1")
     record = refdata.load(refdata.BUCHNER)
     if record is not None and preset == "b":

@@ -106,3 +106,19 @@ def test_gauge_moves_with_its_law():
     g = WaveGauge(0.3, 0.3, law)
     assert g(context(x, time=0.0)) == pytest.approx(0.0, abs=0.05 * DX)
     assert g(context(x, time=1.0)) == pytest.approx(0.1, abs=0.05 * DX)
+
+
+def test_smoothed_arrival_ignores_a_one_step_spike():
+    """The wall-pressure arrival's sensitivity figure: a single step over the level (the
+    old defaults' +0.15 t* at 40x80, design findings, eleventh pass) crosses raw but not on
+    the running mean over IMPACT_SMOOTH, while a real rise (0.26 -> 0.55 in 0.09 t*, the
+    Buchner record's) crosses within half the window of its raw crossing."""
+    from isph_petsc.validation.dam_break import IMPACT_SMOOTH, impact_time, running_mean
+    t = np.arange(0.0, 4.0, 0.008)
+    rise = np.clip((t - 2.8) / 0.09 * 0.29 + 0.26, 0.0, 0.6) * (t >= 2.8)
+    spiked = rise.copy()
+    spiked[np.argmin(abs(t - 2.6))] = 0.4
+    assert impact_time(t, spiked) == pytest.approx(2.6, abs=0.005)
+    smoothed = impact_time(t, running_mean(t, spiked, IMPACT_SMOOTH))
+    assert smoothed == pytest.approx(impact_time(t, rise), abs=IMPACT_SMOOTH / 2)
+    assert smoothed > 2.75
