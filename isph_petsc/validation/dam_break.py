@@ -12,9 +12,10 @@ IMPACT_LEVEL = 0.25          # p/(rho g h) that marks the impact: above the reco
 FRONT_SHIFT = 0.15           # stated constant time shift in T for the Martin & Moyce comparison
 PLATEAU = (3.5, 5.5)         # the window of t sqrt(g/h) over which the wall pressure is averaged
 PRESSURE_SMOOTH = 0.1        # running mean of the wall pressure in the figure, in t sqrt(g/h)
-# running mean of the model's p1 for the arrival's sensitivity figure, in t sqrt(g/h): shorter
-# than the record's rise (0.26 -> 0.55 rho g h in 0.09), so a real rise crosses at most 0.02
-# later, and 5 steps at the seed's dt sqrt(g/h) = 0.008, so that a one-step spike does not
+# running mean of the model's p1 for the arrival's sensitivity figure, in t sqrt(g/h): a
+# monotone rise crosses at most half of it (0.02) later, less than the record's rise time
+# (0.26 -> 0.55 rho g h in 0.09), and it spans 5 steps at the seed's dt sqrt(g/h) = 0.008, so
+# that a single step's spike over IMPACT_LEVEL does not cross
 IMPACT_SMOOTH = 0.04
 
 

@@ -111,11 +111,12 @@ def test_gauge_moves_with_its_law():
 def test_smoothed_arrival_ignores_a_one_step_spike():
     """The wall-pressure arrival's sensitivity figure: a single step over the level (the
     old defaults' +0.15 t* at 40x80, design findings, eleventh pass) crosses raw but not on
-    the running mean over IMPACT_SMOOTH, while a real rise (0.26 -> 0.55 in 0.09 t*, the
-    Buchner record's) crosses within half the window of its raw crossing."""
+    the running mean over IMPACT_SMOOTH, while a monotone rise at the Buchner record's rate
+    (0.29 rho g h in 0.09 t*) crosses within half the window of its raw crossing (a centred
+    mean of a monotone signal is at least its value half a window earlier)."""
     from isph_petsc.validation.dam_break import IMPACT_SMOOTH, impact_time, running_mean
     t = np.arange(0.0, 4.0, 0.008)
-    rise = np.clip((t - 2.8) / 0.09 * 0.29 + 0.26, 0.0, 0.6) * (t >= 2.8)
+    rise = np.clip((t - 2.72) / 0.09 * 0.29, 0.0, 0.6)
     spiked = rise.copy()
     spiked[np.argmin(abs(t - 2.6))] = 0.4
     assert impact_time(t, spiked) == pytest.approx(2.6, abs=0.005)
