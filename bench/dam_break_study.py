@@ -16,6 +16,9 @@ Convergence is reported as differences between successive resolutions: for the f
     python bench/dam_break_study.py --jobs 1        # one run at a time (wall times undisturbed)
     python bench/dam_break_study.py --sweep         # preset b 40x80: time step and gamma sweep
                                                     # (dam_break_sweep.json/.md)
+    python bench/dam_break_study.py --constant-courant --presets b
+                                                    # dt* = 0.008 (40 dx/h): 40x80's Courant
+                                                    # number at every resolution (files *_courant)
 """
 import math
 import os
@@ -28,6 +31,7 @@ import numpy as np
 from harness import RESULTS, arg_parser, md_table, run_isph, stamp, write_json, write_md
 
 L_A, H_B, G = 0.05715, 0.6, 9.81
+SEED_DT_STAR = 0.008
 
 
 def run_case(preset, n, workdir, extra=()):
@@ -41,9 +45,32 @@ def run_case(preset, n, workdir, extra=()):
     import h5py
     with h5py.File(run.output) as f:
         hist = {k: f["probes"][k][...].tolist() for k in f["probes"]}
+        steps = {k: f["steps"][k][...].tolist() for k in ("time", "e_kinetic", "e_potential")
+                 if k in f["steps"]}
     command = " ".join(["-m", "isph_petsc", "run", *args, "--output", "F.h5", "--quiet", *extra])
     return {"preset": preset, "n": n, "dx": dx, "command": command, "summary": run.summary,
-            "history": hist}
+            "history": hist, "energy_history": steps}
+
+
+def impact_energy_drop(r, before=2.3, after=3.5):
+    """E(t* = before) - E(t* = after) from /steps over the run's energy scale (the releasable
+    potential energy): > 0 where the impact on the right wall (t* 2.4-2.6) dissipates, as the
+    issue asks at every resolution; NaN without the energy columns."""
+    eh, scale = r.get("energy_history") or {}, r["summary"].get("energy", {}).get("scale")
+    if "e_kinetic" not in eh or not scale:
+        return float("nan")
+    t = np.array(eh["time"]) / math.sqrt(H_B / G)
+    e = np.array(eh["e_kinetic"]) + np.array(eh["e_potential"])
+    return float((np.interp(before, t, e) - np.interp(after, t, e)) / scale)
+
+
+def step_args(preset, n, args):
+    """The run's time-step options: none (the case's default), or with --constant-courant
+    --dt-star 0.008 (40 dx / h), h the column height."""
+    if not args.constant_courant:
+        return ()
+    dx_over_h = (L_A / n / (2 * L_A)) if preset == "a" else 1.0 / n
+    return ("--dt-star", repr(SEED_DT_STAR * 40 * dx_over_h))
 
 
 def front_curve(r):
@@ -52,7 +79,7 @@ def front_curve(r):
     return t * math.sqrt(2 * G / L_A), np.array(r["history"]["front"]) / L_A
 
 
-def write_figures(runs):
+def write_figures(runs, tag=""):
     """The front (preset a) and wall-pressure (preset b) figures, per resolution, with the
     records."""
     import matplotlib
@@ -79,7 +106,7 @@ def write_figures(runs):
         ax.set_title("dam break (a): surge front")
         fig.tight_layout()
         stamp(fig)
-        fig.savefig(os.path.join(RESULTS, "dam_break_front.png"), dpi=130)
+        fig.savefig(os.path.join(RESULTS, f"dam_break_front{tag}.png"), dpi=130)
         plt.close(fig)
     if b:
         fig, ax = plt.subplots(figsize=(8, 4))
@@ -99,17 +126,24 @@ def write_figures(runs):
         ax.set_title("dam break (b): right-wall pressure at 0.1833 h")
         fig.tight_layout()
         stamp(fig)
-        fig.savefig(os.path.join(RESULTS, "dam_break_pressure.png"), dpi=130)
+        fig.savefig(os.path.join(RESULTS, f"dam_break_pressure{tag}.png"), dpi=130)
         plt.close(fig)
 
 
-def tables(runs):
+def tables(runs, constant_courant=False):
     """The study's markdown: preset a's front errors, preset b's pressure figures and stage
     times, and the failed runs."""
+    step = ("dt sqrt(g/h) = 0.008 (40 dx/h), the seed's step at 40x80 and its Courant number "
+            "at every resolution" if constant_courant else "the seed's dt sqrt(g/h) = 0.008")
+    regen = "python bench/dam_break_study.py" + (" --constant-courant" if constant_courant else "")
     lines = ["# Dam-break study (issue 3)", "",
-             "Command per row: `python -m isph_petsc run dam_break --preset P --dx DX` "
-             "(defaults otherwise: nodal centre, 4 circle points, shifting A = 2, gamma = 0.05, the "
-             "seed's dt sqrt(g/h) = 0.008; one run at a time unless --jobs). Regenerate with `python bench/dam_break_study.py`.", ""]
+             "Command per row: `python -m isph_petsc run dam_break --preset P --dx DX"
+             + (" --dt-star DT" if constant_courant else "") + "` (the case's defaults "
+             f"otherwise; {step}; one run at a time unless --jobs). Energies are fractions of "
+             "the releasable potential energy (the summary's energy scale): created max = the "
+             "largest E - E0 + E_removed - W over the run, energy left = (E - E0) at the end, "
+             "energy drop = E(t* 2.3) - E(t* 3.5) over the impact. Regenerate with "
+             f"`{regen}`.", ""]
     a = sorted([r for r in runs if r["preset"] == "a" and "summary" in r], key=lambda r: r["n"])
     b = sorted([r for r in runs if r["preset"] == "b" and "summary" in r], key=lambda r: r["n"])
     if a:
@@ -157,18 +191,35 @@ def pressure_table(b):
     rows = []
     for r in b:
         m, ts = r["summary"]["metrics"], r["summary"]["time_stepping"]
+        en = r["summary"].get("energy", {})
         rows.append([f"{r['n']}x{2 * r['n']}",
                      f"{m['p1_impact_t_star']:.3f} ({m['impact_time_diff']:+.3f})",
                      f"{m['p1_plateau_mean']:.3f} ({100 * m['plateau_diff_rel']:+.1f}%)",
-                     f"{plateau_std(r):.3f}", f"{m['volume_change_rel']:+.2e}",
+                     f"{plateau_std(r):.3f}",
+                     _pct(en.get("created_max_rel")), _num(en.get("change_end_rel")),
+                     f"{impact_energy_drop(r):.3f}", f"{ts['u_max']:.1f}",
+                     f"{ts['courant_max']:.2f}" if "courant_max" in ts else "n/a",
+                     f"{m['volume_change_rel']:+.2e}",
                      f"{ts['density_error_rms_mean']:.3f} / {ts['density_error_rms_max']:.3f}",
                      ts["lost_particles"], r["summary"]["steps"] - 1,
                      f"{r['summary']['wall_time_s']:.0f}"])
     record = b[0]["summary"]["metrics"].get("record_plateau_mean", float("nan"))
     return md_table(["particles", "impact t* (record 2.512)",
                      f"plateau mean 3.5-5.5 (record {record:.3f})", "p1 std in plateau",
+                     "created max (of releasable)", "energy left at t* 8",
+                     "energy drop t* 2.3-3.5", "u_max [m/s]", "Courant max (dt u_max/dx)",
                      "volume change", "density error rms (mean / max over steps)",
                      "lost particles", "steps", "wall [s]"], rows)
+
+
+def _pct(v):
+    """A fraction as a percentage, or n/a."""
+    return "n/a" if v is None else f"{100 * v:.2f}%"
+
+
+def _num(v):
+    """A fraction to three places, or n/a."""
+    return "n/a" if v is None else f"{v:+.3f}"
 
 
 SWEEP = [("seed dt* 0.008 (default)", ()), ("--courant 0.25", ("--courant", "0.25")),
@@ -202,7 +253,8 @@ def sweep(jobs):
     print(md)
     write_md(os.path.join(RESULTS, "dam_break_sweep.md"), md)
     write_json(os.path.join(RESULTS, "dam_break_sweep.json"),
-               {"runs": [{"option": lab, **{k: v for k, v in r.items() if k != "history"}}
+               {"runs": [{"option": lab, **{k: v for k, v in r.items()
+                                                     if k not in ("history", "energy_history")}}
                          for lab, r in res]})
     return 0
 
@@ -235,6 +287,10 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--presets", default="ab")
     ap.add_argument("--sweep", action="store_true", help="preset b 40x80 option sweep")
+    ap.add_argument("--constant-courant", action="store_true",
+                    help="the time step scaled with the spacing, dt sqrt(g/h) = 0.008 (40 dx/h), "
+                         "so that every resolution runs at 40x80's Courant number (preset b; "
+                         "preset a as its dx/h gives), instead of the seed's 0.008 at all")
     args = ap.parse_args()
     if args.sweep:
         os.makedirs(RESULTS, exist_ok=True)
@@ -244,12 +300,15 @@ def main():
     os.makedirs(RESULTS, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         with ThreadPoolExecutor(args.jobs) as ex:
-            runs = list(ex.map(lambda j: run_case(j[0], j[1], tmp), jobs))
-    write_figures(runs)
-    md = tables(runs)
+            runs = list(ex.map(lambda j: run_case(j[0], j[1], tmp, step_args(j[0], j[1], args)),
+                               jobs))
+    tag = ("_quick" if args.quick else "") + ("_courant" if args.constant_courant else "")
+    write_figures(runs, "_courant" if args.constant_courant else "")
+    md = tables(runs, args.constant_courant)
     print(md)
-    slim = [{k: v for k, v in r.items() if k != "history"} for r in runs]
-    tag = "_quick" if args.quick else ""
+    slim = [{**{k: v for k, v in r.items() if k not in ("history", "energy_history")},
+             **({"impact_energy_drop_rel": impact_energy_drop(r)}
+                if r.get("preset") == "b" and "summary" in r else {})} for r in runs]
     write_json(os.path.join(RESULTS, f"dam_break_study{tag}.json"), {"runs": slim})
     write_md(os.path.join(RESULTS, f"dam_break_study{tag}.md"), md)
     return 1 if any("error" in r for r in runs) else 0

@@ -133,6 +133,16 @@ def solver_summary(solver, record, petsc_options):
             "petsc_options": petsc_options}
 
 
+def courant_numbers(rows, dx):
+    """Per step, dt u_max / dx: how many spacings the fastest fluid particle moved (its speed
+    the larger of the step's start and end), and the index of the largest."""
+    dt = np.array([r["dt"] for r in rows], float)
+    u = np.array([r["u_max"] for r in rows], float)
+    u_start = np.concatenate([u[:1], u[:-1]])
+    c = dt * np.maximum(u, u_start) / dx
+    return c, int(np.argmax(c))
+
+
 def time_stepping_summary(scene, record, corrections, retry_half_dt):
     """The summary's "time_stepping": dt range, density error, guards and losses over the
     steps."""
@@ -146,8 +156,11 @@ def time_stepping_summary(scene, record, corrections, retry_half_dt):
                       "continuity_error_rms_max": float(c_rms.max()),
                       "continuity_error_max": float(max(r["continuity_error_max"]
                                                         for r in rows))}
+    courant, k = courant_numbers(rows, scene.dx)
     return {"dt_min": float(dts.min()), "dt_max": float(dts.max()), "dt_mean": float(dts.mean()),
             "fixed_dt": scene.fixed_dt, "courant": scene.courant,
+            # the largest distance the fastest fluid particle moved in one step, in spacings
+            "courant_max": float(courant[k]), "courant_max_time": float(rows[k]["time"]),
             "density_error_rms_mean": float(density_rms.mean()),
             "density_error_rms_max": float(density_rms.max()),
             "density_error_max": float(max(r["density_error_max"] for r in rows)),

@@ -127,6 +127,11 @@ def run(case, config, output, summary_path=None, quiet=False, comm=None, restart
     return the_run.execute(summary_path)
 
 
+# dt u_max / dx above which a step is not resolved: a particle then crosses more than its
+# spacing, and the wall guard's band of dx/2, in one step
+COURANT_RESOLVED = 1.0
+
+
 class Run:
     """One run, set up (scene, decomposition, solver, stepper, output file) and then executed:
     the initial solve or the restart, the time loop, the summary."""
@@ -350,6 +355,21 @@ class Run:
         self.writer.append_step(row)
         return umax
 
+    def warn_courant(self, stepping):
+        """One line on stderr (rank 0) if the fastest fluid particle moved more than a spacing
+        in one step: there the wall guard, not the pressure, stops the impact, and the
+        dissipation depends on dt (docs/design_findings.md, thirteenth pass)."""
+        if not self.root or not stepping or stepping["courant_max"] <= COURANT_RESOLVED:
+            return
+        how = ("a smaller --dt (or --dt-star)" if stepping["fixed_dt"] is not None
+               else "a --courant below 1")
+        print(f"warning: the fastest fluid particle moved {stepping['courant_max']:.2g} "
+              f"particle spacings in one step (t = {stepping['courant_max_time']:.4g} s): "
+              "above 1 the step does not resolve the motion (in a dam break the impact is then "
+              "stopped more by the wall guard than by the pressure, and the energy it loses "
+              f"depends on the step). Use {how} for results that do not depend on dt "
+              "(summary: time_stepping.courant_max).", file=sys.stderr)
+
     def finish(self, summary_path):
         """The case's metrics on the whole flow (rank 0, particles gathered by gid), the
         summary, the output sealed; returns the summary."""
@@ -360,6 +380,7 @@ class Run:
         metrics = decomp.bcast(metrics)
         summary = build_summary(self, metrics)
         summary["wall_time_s"] = round(time.perf_counter() - self.wall0, 6)
+        self.warn_courant(summary.get("time_stepping"))
         self.writer.close("complete", {"stage_times_s": summary["stage_times_s"],
                                        "wall_time_s": summary["wall_time_s"],
                                        "metrics": metrics})
