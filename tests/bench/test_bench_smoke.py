@@ -1,6 +1,7 @@
 """The benchmarks' --quick versions run and write their tables (figures themselves are not
 asserted: timings never are). The solver study must show every seed configuration converged."""
 import json
+import os
 import subprocess
 import sys
 
@@ -206,3 +207,26 @@ def test_density_bias_quick(tmp_path):
     assert [r["jitter"] for r in data["jitter"]] == [0.05, 0.1, 0.2]
     assert all(abs(r["error"]) < 2e-3 for r in data["stretched"]), data["stretched"]
     assert "Jittered lattice" in (tmp_path / "density_bias_quick.md").read_text()
+
+
+def test_dam_break_study_constant_courant_step_and_impact_drop():
+    """--constant-courant gives dt* = 0.008 (40 dx / h), h the column's height: 0.0032 at
+    preset b's 100x200, 0.004 at preset a's 40 across a column twice as high as wide; the
+    impact's energy drop is E(t* 2.3) - E(t* 3.5) over the energy scale, interpolated in the
+    /steps rows."""
+    import argparse
+    import math
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import dam_break_study as study
+    on, off = argparse.Namespace(constant_courant=True), argparse.Namespace(constant_courant=False)
+    assert study.step_args("b", 40, off) == ()
+    assert float(study.step_args("b", 100, on)[1]) == pytest.approx(0.0032)
+    assert float(study.step_args("a", 40, on)[1]) == pytest.approx(0.004)
+    ts = math.sqrt(study.H_B / study.G)
+    t = [0.0, 2.0 * ts, 4.0 * ts]
+    run = {"energy_history": {"time": t, "e_kinetic": [10.0, 10.0, 6.0],
+                              "e_potential": [0.0, 0.0, 0.0]},
+           "summary": {"energy": {"scale": 2.0}}}
+    # E(2.3) = 9.4, E(3.5) = 7.0 on the straight line from (2, 10) to (4, 6)
+    assert study.impact_energy_drop(run) == pytest.approx((9.4 - 7.0) / 2.0)
+    assert math.isnan(study.impact_energy_drop({"summary": {"energy": {}}}))
