@@ -303,7 +303,7 @@ def main():
             runs = list(ex.map(lambda j: run_case(j[0], j[1], tmp, step_args(j[0], j[1], args)),
                                jobs))
     tag = ("_quick" if args.quick else "") + ("_courant" if args.constant_courant else "")
-    write_figures(runs, "_courant" if args.constant_courant else "")
+    write_figures(runs, tag)
     md = tables(runs, args.constant_courant)
     print(md)
     slim = [{**{k: v for k, v in r.items() if k not in ("history", "energy_history")},

@@ -134,8 +134,9 @@ def solver_summary(solver, record, petsc_options):
 
 
 def courant_numbers(rows, dx):
-    """Per step, dt u_max / dx: how many spacings the fastest fluid particle moved (its speed
-    the larger of the step's start and end), and the index of the largest."""
+    """Per step, dt u_max / dx: an upper bound of the spacings the fastest fluid particle moved
+    (its speed the larger of the step's start and end; the first step's start is taken as its
+    end, the rows holding no speed at t = 0), and the index of the largest."""
     dt = np.array([r["dt"] for r in rows], float)
     u = np.array([r["u_max"] for r in rows], float)
     u_start = np.concatenate([u[:1], u[:-1]])

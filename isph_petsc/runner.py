@@ -356,19 +356,21 @@ class Run:
         return umax
 
     def warn_courant(self, stepping):
-        """One line on stderr (rank 0) if the fastest fluid particle moved more than a spacing
-        in one step: there the wall guard, not the pressure, stops the impact, and the
-        dissipation depends on dt (docs/design_findings.md, thirteenth pass)."""
-        if not self.root or not stepping or stepping["courant_max"] <= COURANT_RESOLVED:
+        """One line on stderr (rank 0, at the end of the run) if dt u_max / dx passed 1 at some
+        step: the fastest particle could cross more than its spacing in one step, which the
+        neighbour lists and the wall guard's band of dx/2 assume it does not (at 40x80 the dam
+        break's dissipation depends on dt from there: docs/design_findings.md, tenth and
+        thirteenth passes)."""
+        if not self.root or not stepping or not stepping["courant_max"] > COURANT_RESOLVED:
             return
         how = ("a smaller --dt (or --dt-star)" if stepping["fixed_dt"] is not None
-               else "a --courant below 1")
-        print(f"warning: the fastest fluid particle moved {stepping['courant_max']:.2g} "
-              f"particle spacings in one step (t = {stepping['courant_max_time']:.4g} s): "
-              "above 1 the step does not resolve the motion (in a dam break the impact is then "
-              "stopped more by the wall guard than by the pressure, and the energy it loses "
-              f"depends on the step). Use {how} for results that do not depend on dt "
-              "(summary: time_stepping.courant_max).", file=sys.stderr)
+               else "a smaller --courant")
+        print(f"warning: dt u_max / dx reached {stepping['courant_max']:.3g} (t = "
+              f"{stepping['courant_max_time']:.4g} s): the fastest fluid particle could cross "
+              "more than its spacing in one step, which the step does not resolve (in the dam "
+              "break the energy lost then depends on dt). Use "
+              f"{how} for results that do not depend on it (summary: "
+              "time_stepping.courant_max).", file=sys.stderr)
 
     def finish(self, summary_path):
         """The case's metrics on the whole flow (rank 0, particles gathered by gid), the

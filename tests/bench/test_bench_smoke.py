@@ -209,14 +209,14 @@ def test_density_bias_quick(tmp_path):
     assert "Jittered lattice" in (tmp_path / "density_bias_quick.md").read_text()
 
 
-def test_dam_break_study_constant_courant_step_and_impact_drop():
+def test_dam_break_study_constant_courant_step_and_impact_drop(monkeypatch):
     """--constant-courant gives dt* = 0.008 (40 dx / h), h the column's height: 0.0032 at
     preset b's 100x200, 0.004 at preset a's 40 across a column twice as high as wide; the
     impact's energy drop is E(t* 2.3) - E(t* 3.5) over the energy scale, interpolated in the
     /steps rows."""
     import argparse
     import math
-    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))
     import dam_break_study as study
     on, off = argparse.Namespace(constant_courant=True), argparse.Namespace(constant_courant=False)
     assert study.step_args("b", 40, off) == ()

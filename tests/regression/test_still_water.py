@@ -172,24 +172,27 @@ def test_steps_record_the_fluid_pressure_range(tmp_path):
 
 
 def test_summary_and_stderr_name_a_step_longer_than_the_spacing(tmp_path):
-    """time_stepping.courant_max is dt u_max / dx at its largest step, and a run whose fastest
-    particle crossed more than its spacing in one step says so on stderr (an impact is then
-    stopped by the wall guard more than by the pressure, and its dissipation depends on dt:
-    design findings, thirteenth pass). The free-falling droplet is the fastest particle and
-    its speed is g t exactly (test above): 4 steps of 0.04 s to 0.16 s at dx = 0.05 give
-    0.04 * 9.81 * 0.16 / 0.05 = 1.256."""
+    """time_stepping.courant_max is dt u_max / dx at its largest step, an upper bound of the
+    spacings the fastest particle moved in a step, and a run where it passed 1 says so once on
+    stderr (the step then does not resolve the motion: design findings, tenth and thirteenth
+    passes). The free-falling droplet is the fastest particle and its speed is g t exactly
+    (test above): 4 steps of 0.04 s to 0.16 s at dx = 0.05 give 0.04 * 9.81 * 0.16 / 0.05 =
+    1.256, above the 1.10 spacings it falls in its last step."""
     out, summ = tmp_path / "c.h5", tmp_path / "c.json"
     p = run_cli(["run", "still_water", "--ny", "10", "--droplet", "0.5,0.8", "--dt", "0.04",
                  "--t-end", "0.16", "--output", str(out), "--summary", str(summ), "--quiet"])
     assert p.returncode == 0, p.stderr
     ts = json.loads(summ.read_text())["time_stepping"]
+    with h5py.File(out) as f:
+        moved = np.abs(np.diff(f["probes"]["droplet_y"][...])).max() / 0.05
+    assert 1.0 < moved <= ts["courant_max"]
     assert ts["courant_max"] == pytest.approx(0.04 * 9.81 * 0.16 / 0.05, rel=1e-9)
     assert ts["courant_max_time"] == pytest.approx(0.16)
-    assert "moved 1.3 particle spacings in one step" in p.stderr
+    assert p.stderr.count("dt u_max / dx reached") == 1
     assert "smaller --dt" in p.stderr
     # the same droplet at a step that keeps it within a spacing: no warning
     p = run_cli(["run", "still_water", "--ny", "10", "--droplet", "0.5,0.8", "--dt", "0.01",
                  "--t-end", "0.16", "--output", str(out), "--summary", str(summ), "--quiet"])
     assert p.returncode == 0, p.stderr
     assert json.loads(summ.read_text())["time_stepping"]["courant_max"] < 1.0
-    assert "particle spacings" not in p.stderr
+    assert "dt u_max / dx" not in p.stderr
