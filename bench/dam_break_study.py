@@ -29,9 +29,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from harness import RESULTS, arg_parser, md_table, run_isph, stamp, write_json, write_md
+from isph_petsc.cases.dam_break import DT_STAR
 
 L_A, H_B, G = 0.05715, 0.6, 9.81
-SEED_DT_STAR = 0.008
 
 
 def run_case(preset, n, workdir, extra=()):
@@ -66,11 +66,12 @@ def impact_energy_drop(r, before=2.3, after=3.5):
 
 def step_args(preset, n, args):
     """The run's time-step options: none (the case's default), or with --constant-courant
-    --dt-star 0.008 (40 dx / h), h the column height."""
+    --dt-star DT_STAR (40 dx / h): the case's default step (the seed's 0.008) at h/dx = 40,
+    scaled with dx, h the column height."""
     if not args.constant_courant:
         return ()
     dx_over_h = (L_A / n / (2 * L_A)) if preset == "a" else 1.0 / n
-    return ("--dt-star", repr(SEED_DT_STAR * 40 * dx_over_h))
+    return ("--dt-star", repr(DT_STAR * 40 * dx_over_h))
 
 
 def front_curve(r):

@@ -160,7 +160,7 @@ def time_stepping_summary(scene, record, corrections, retry_half_dt):
     courant, k = courant_numbers(rows, scene.dx)
     return {"dt_min": float(dts.min()), "dt_max": float(dts.max()), "dt_mean": float(dts.mean()),
             "fixed_dt": scene.fixed_dt, "courant": scene.courant,
-            # the largest distance the fastest fluid particle moved in one step, in spacings
+            # dt u_max / dx at its largest: a bound of a step's displacement, in spacings
             "courant_max": float(courant[k]), "courant_max_time": float(rows[k]["time"]),
             "density_error_rms_mean": float(density_rms.mean()),
             "density_error_rms_max": float(density_rms.max()),

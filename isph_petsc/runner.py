@@ -127,7 +127,7 @@ def run(case, config, output, summary_path=None, quiet=False, comm=None, restart
     return the_run.execute(summary_path)
 
 
-# dt u_max / dx above which a step is not resolved: a particle then crosses more than its
+# dt u_max / dx above which a step is not resolved: a particle can then cross more than its
 # spacing, and the wall guard's band of dx/2, in one step
 COURANT_RESOLVED = 1.0
 

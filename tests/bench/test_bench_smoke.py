@@ -210,18 +210,21 @@ def test_density_bias_quick(tmp_path):
 
 
 def test_dam_break_study_constant_courant_step_and_impact_drop(monkeypatch):
-    """--constant-courant gives dt* = 0.008 (40 dx / h), h the column's height: 0.0032 at
-    preset b's 100x200, 0.004 at preset a's 40 across a column twice as high as wide; the
-    impact's energy drop is E(t* 2.3) - E(t* 3.5) over the energy scale, interpolated in the
-    /steps rows."""
+    """--constant-courant holds the dam break's default dt/dx at h/dx = 40 (40x80 in preset b)
+    at every resolution: dt* / (dx/h) is the same at preset b's 100x200 and at preset a's 40
+    across a column twice as high as wide (h/dx = 80) as the case's default step at 40x80;
+    the impact's energy drop is E(t* 2.3) - E(t* 3.5) over the energy scale, interpolated in
+    the /steps rows."""
     import argparse
     import math
     monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))
     import dam_break_study as study
     on, off = argparse.Namespace(constant_courant=True), argparse.Namespace(constant_courant=False)
+    from isph_petsc.cases.dam_break import DT_STAR
     assert study.step_args("b", 40, off) == ()
-    assert float(study.step_args("b", 100, on)[1]) == pytest.approx(0.0032)
-    assert float(study.step_args("a", 40, on)[1]) == pytest.approx(0.004)
+    ratio_40x80 = DT_STAR / (1.0 / 40)
+    assert float(study.step_args("b", 100, on)[1]) / (1.0 / 100) == pytest.approx(ratio_40x80)
+    assert float(study.step_args("a", 40, on)[1]) / (1.0 / 80) == pytest.approx(ratio_40x80)
     ts = math.sqrt(study.H_B / study.G)
     t = [0.0, 2.0 * ts, 4.0 * ts]
     run = {"energy_history": {"time": t, "e_kinetic": [10.0, 10.0, 6.0],
