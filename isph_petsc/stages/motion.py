@@ -103,8 +103,7 @@ class Viscosity(Stage):
         if scene.particle_dissipation > 0.0:
             if self.nu4 is None:
                 self.nu4 = dissipation_nu4(scene, step.decomp)[0]
-            owned = fluid.copy()
-            owned[particles.n_owned:] = False
+            owned = fluid & particles.owned_mask()
             form = (self._biharmonic if scene.dissipation_form == "biharmonic"
                     else self._residual)
             visc -= form(step, owned, (fluid, state.nbr[0], state.nbr[1], stepper.h,
@@ -164,8 +163,8 @@ class Viscosity(Stage):
         out = np.zeros((n, 2))
         residual_force(x, vol, w, q, cinv, owned, *args, out)
         # the kinetic energy change of u - dt out alone: -dt s1 + dt^2 s2 / 2 (per rho)
-        s1 = decomp.allsum(float(np.sum(vol[owned, None] * u[owned] * out[owned])))
-        s2 = decomp.allsum(float(np.sum(vol[owned, None] * out[owned] ** 2)))
+        s1, s2 = decomp.allsum(np.array([np.sum(vol[owned, None] * u[owned] * out[owned]),
+                                         np.sum(vol[owned, None] * out[owned] ** 2)]))
         dt = step.dt
         if s2 > 0.0 and dt * s2 > 2.0 * s1:
             out *= s1 / (dt * s2)           # the scale that lowers it most: -s1^2 / (2 s2)
